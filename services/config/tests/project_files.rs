@@ -1,0 +1,132 @@
+//! The project's own configuration files parse and validate, and each kind of bad file is refused
+//! with the file, the key and the reason.
+
+use std::path::{Path, PathBuf};
+
+use stair_config::ipc::IpcConfig;
+use stair_config::processes::ProcessSet;
+use stair_config::robot::RobotModel;
+use stair_config::{ConfigDir, ConfigError, parse};
+
+fn project_config() -> ConfigDir {
+    ConfigDir::at(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config"))
+}
+
+fn robot_text() -> String {
+    std::fs::read_to_string(project_config().path("robot.toml")).unwrap()
+}
+
+fn problems(e: &ConfigError) -> Vec<(String, String)> {
+    e.problems()
+}
+
+#[test]
+fn project_files_are_valid() {
+    let dir = project_config();
+    let robot: RobotModel = dir.load("robot.toml").unwrap();
+    assert_eq!(robot.body.mass_kg, 20.0);
+    assert_eq!(robot.sensors.laser.beams, 361);
+    let _: IpcConfig = dir.load("ipc.toml").unwrap();
+    let set: ProcessSet = dir.load("processes.toml").unwrap();
+    assert!(set.processes.iter().any(|p| p.name == "estimator"));
+}
+
+#[test]
+fn unknown_key_names_file_and_key() {
+    let text = robot_text().replace("mass_kg = 20.0", "mass_kg = 20.0\nmas_kg = 3.0");
+    let file = PathBuf::from("robot.toml");
+    let err = parse::<RobotModel>(&file, &text).unwrap_err();
+    let p = problems(&err);
+    assert_eq!(p.len(), 1);
+    assert_eq!(p[0].0, "body.mas_kg");
+    assert!(p[0].1.contains("unknown field"), "{}", p[0].1);
+    assert!(
+        err.to_string()
+            .starts_with("robot.toml: body.mas_kg: unknown field"),
+        "{err}"
+    );
+}
+
+#[test]
+fn wrong_type_names_the_key() {
+    let text = robot_text().replace("mass_kg = 20.0", "mass_kg = \"heavy\"");
+    let err = parse::<RobotModel>(Path::new("robot.toml"), &text).unwrap_err();
+    let p = problems(&err);
+    assert_eq!(p[0].0, "body.mass_kg");
+    assert!(p[0].1.contains("invalid type"), "{}", p[0].1);
+}
+
+#[test]
+fn missing_key_is_reported() {
+    let text: String = robot_text()
+        .lines()
+        .filter(|l| !l.starts_with("mass_kg"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let err = parse::<RobotModel>(Path::new("robot.toml"), &text).unwrap_err();
+    let p = problems(&err);
+    assert!(p[0].1.contains("missing field `mass_kg`"), "{p:?}");
+    assert_eq!(p[0].0, "body");
+}
+
+#[test]
+fn out_of_range_values_are_all_reported() {
+    let text = robot_text()
+        .replace("mass_kg = 20.0", "mass_kg = -2.0")
+        .replace("lag_s = 0.020", "lag_s = 5.0");
+    let err = parse::<RobotModel>(Path::new("robot.toml"), &text).unwrap_err();
+    let keys: Vec<_> = problems(&err).into_iter().map(|p| p.0).collect();
+    assert_eq!(keys, ["body.mass_kg", "motor.lag_s"]);
+    let msg = err.to_string();
+    assert!(
+        msg.contains("robot.toml: body.mass_kg: -2 is outside [1, 500]"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn syntax_error_names_the_file() {
+    let err = parse::<RobotModel>(Path::new("robot.toml"), "[body\nmass_kg = 1").unwrap_err();
+    assert!(err.to_string().starts_with("robot.toml: .: "), "{err}");
+}
+
+#[test]
+fn missing_file_names_the_file() {
+    let err = stair_config::load::<RobotModel>(Path::new("/nonexistent/robot.toml")).unwrap_err();
+    assert!(err.to_string().starts_with("/nonexistent/robot.toml: "), "{err}");
+}
+
+#[test]
+fn duplicate_process_names_are_refused() {
+    let text = r#"
+[runtime]
+heartbeat_period_ms = 50
+latency_snapshot_period_ms = 1000
+lock_memory = false
+[[process]]
+name = "estimator"
+executable = "estimator"
+heartbeat_deadline_ms = 100
+[[process]]
+name = "estimator"
+executable = "estimator"
+heartbeat_deadline_ms = 100
+restart = "sometimes"
+"#;
+    // The bad enum value is a schema error and is reported first.
+    let err = parse::<ProcessSet>(Path::new("processes.toml"), text).unwrap_err();
+    assert_eq!(problems(&err)[0].0, "process[1].restart", "{err}");
+    let err = parse::<ProcessSet>(
+        Path::new("processes.toml"),
+        &text.replace("restart = \"sometimes\"\n", ""),
+    )
+    .unwrap_err();
+    assert_eq!(problems(&err)[0].0, "process[1].name", "{err}");
+}
+
+#[test]
+fn bad_prefix_is_refused() {
+    let text = "prefix = \"a/b\"\nroot_path = \"/tmp/iceoryx2/\"\ncreation_timeout_ms = 500\ncleanup_dead_nodes = true\n";
+    let err = parse::<IpcConfig>(Path::new("ipc.toml"), text).unwrap_err();
+    assert_eq!(problems(&err)[0].0, "prefix");
+}
