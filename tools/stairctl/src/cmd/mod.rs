@@ -1,0 +1,18 @@
+//! The subcommands. Each module owns its clap arguments and a `run` function; add a variant here
+//! and a line in [`run`] to register one.
+
+use clap::Subcommand;
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Check that the configuration directory loads and validates.
+    CheckConfig(check_config::Args),
+}
+
+pub fn run(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::CheckConfig(a) => check_config::run(a),
+    }
+}
+
+mod check_config;
