@@ -1,0 +1,1 @@
+//! Controller (paper section 6).
