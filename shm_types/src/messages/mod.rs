@@ -1,0 +1,48 @@
+//! The payloads, grouped by the part of the pipeline that publishes them.
+
+mod control;
+mod estimation;
+mod perception;
+mod sensors;
+mod sim;
+mod system;
+
+pub use control::*;
+pub use estimation::*;
+pub use perception::*;
+pub use sensors::*;
+pub use sim::*;
+pub use system::*;
+
+/// Implements [`crate::Message`] for plain numeric structs whose all-zero pattern is valid.
+macro_rules! plain_messages {
+    ($($t:ty),* $(,)?) => {
+        $(
+            // SAFETY: the type is a #[repr(C)] struct of integers, floats, byte arrays and nested
+            // such structs; the all-zero bit pattern is a valid value.
+            unsafe impl crate::Message for $t {}
+        )*
+    };
+}
+
+plain_messages!(
+    GyroSample,
+    TiltSample,
+    LaserScan,
+    CameraFrame,
+    CanFrame,
+    MotorFeedback,
+    LaserWalls,
+    VisionEdges,
+    AttitudeEstimate,
+    EstimatorCheckpoint,
+    TrackCommand,
+    DrivePermit,
+    Heartbeat,
+    LatencySnapshot,
+    LifecycleRequest,
+    LifecycleResponse,
+    SimTruth,
+    SimFault,
+    SimDevices,
+);

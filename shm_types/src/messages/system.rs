@@ -1,0 +1,159 @@
+//! Heartbeats, latency snapshots and lifecycle requests: the system's own traffic.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::FixedName;
+
+/// A process's lifecycle state, as reported in its heartbeat.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("stair.ProcessState.v1")]
+#[repr(C)]
+pub struct ProcessState(pub u8);
+
+impl ProcessState {
+    pub const STARTING: Self = Self(0);
+    /// Configured but not acting (estimator not publishing estimates, controller commanding zero).
+    pub const INACTIVE: Self = Self(1);
+    pub const ACTIVE: Self = Self(2);
+    /// Running, but an input is stale or a device is silent.
+    pub const DEGRADED: Self = Self(3);
+    pub const STOPPING: Self = Self(4);
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::STARTING => "starting",
+            Self::INACTIVE => "inactive",
+            Self::ACTIVE => "active",
+            Self::DEGRADED => "degraded",
+            Self::STOPPING => "stopping",
+            _ => "unknown",
+        }
+    }
+}
+
+/// A named counter a process reports beside the standard ones (for example "no_edges").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("stair.NamedCounter.v1")]
+#[repr(C)]
+pub struct NamedCounter {
+    pub name: FixedName,
+    pub value: u64,
+}
+
+/// Every process's periodic proof of life.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("stair.Heartbeat.v1")]
+#[repr(C)]
+pub struct Heartbeat {
+    pub process: FixedName,
+    pub pid: u32,
+    pub state: ProcessState,
+    pub _reserved: [u8; 3],
+    /// When the process started, CLOCK_MONOTONIC ns.
+    pub started_ns: u64,
+    pub samples_in: u64,
+    pub samples_out: u64,
+    /// Inputs refused as malformed, implausible or out of order.
+    pub rejected: u64,
+    /// Input deadlines missed (a silent sensor or upstream process).
+    pub deadline_misses: u64,
+    /// Bit mask of the CPU cores the process is pinned to (0: not pinned).
+    pub core_mask: u64,
+    /// Process-specific counters; unused slots have an empty name.
+    pub counters: [NamedCounter; Heartbeat::MAX_COUNTERS],
+}
+
+impl Heartbeat {
+    pub const MAX_COUNTERS: usize = 12;
+}
+
+/// What a latency histogram measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("stair.LatencyKind.v1")]
+#[repr(C)]
+pub struct LatencyKind(pub u8);
+
+impl LatencyKind {
+    /// Publish-to-receive time of one input topic.
+    pub const HOP: Self = Self(0);
+    /// From the wake-up that started a cycle to the publication of one output.
+    pub const PROCESSING: Self = Self(1);
+    /// Sensor acquisition to actuation (at the actuator gate).
+    pub const LOOP: Self = Self(2);
+    /// Intervals between successive cycles (period jitter).
+    pub const PERIOD: Self = Self(3);
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::HOP => "hop",
+            Self::PROCESSING => "processing",
+            Self::LOOP => "loop",
+            Self::PERIOD => "period",
+            _ => "unknown",
+        }
+    }
+}
+
+/// One HdrHistogram (nanoseconds), cumulative since the process started, serialised in the standard
+/// V2 compressed format so the tools can merge snapshots and write standard histogram logs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[type_name("stair.LatencySnapshot.v1")]
+#[repr(C)]
+pub struct LatencySnapshot {
+    pub process: FixedName,
+    /// The topic or hop the histogram is about (for example "estimator/attitude").
+    pub channel: FixedName,
+    pub kind: LatencyKind,
+    pub _reserved: [u8; 3],
+    pub pid: u32,
+    /// When the process started: a new value means the histogram restarted from zero.
+    pub started_ns: u64,
+    pub taken_ns: u64,
+    /// Number of valid bytes of `encoded`.
+    pub encoded_len: u32,
+    pub _reserved2: u32,
+    pub encoded: [u8; LatencySnapshot::CAPACITY],
+}
+
+impl LatencySnapshot {
+    pub const CAPACITY: usize = 8192;
+}
+
+/// A supervisor command to a managed process (estimator, controller).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("stair.LifecycleRequest.v1")]
+#[repr(C)]
+pub struct LifecycleRequest {
+    /// The process the request is for.
+    pub target: FixedName,
+    pub request_id: u64,
+    pub command: LifecycleCommand,
+    pub _reserved: [u8; 7],
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("stair.LifecycleCommand.v1")]
+#[repr(C)]
+pub struct LifecycleCommand(pub u8);
+
+impl LifecycleCommand {
+    pub const CONFIGURE: Self = Self(0);
+    pub const ACTIVATE: Self = Self(1);
+    pub const DEACTIVATE: Self = Self(2);
+    /// Drop all state and start over (the estimator re-converges from nothing).
+    pub const RESET: Self = Self(3);
+}
+
+/// The managed process's answer to a [`LifecycleRequest`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("stair.LifecycleResponse.v1")]
+#[repr(C)]
+pub struct LifecycleResponse {
+    pub process: FixedName,
+    pub request_id: u64,
+    /// The state after handling the request.
+    pub state: ProcessState,
+    /// 1 when the request was carried out.
+    pub accepted: u8,
+    pub _reserved: [u8; 6],
+}
