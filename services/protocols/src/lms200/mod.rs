@@ -21,7 +21,7 @@ pub use command::{BaudRate, HostCommand, OperatingMode};
 pub use crc::crc16;
 pub use parser::{Lms200Counters, Lms200Event, Lms200Parser};
 pub use reply::{ConfigBlock, LmsReply, ModeSwitchResult, StatusReport};
-pub use scan::{RangeFormat, RangeUnit, Scan, StatusByte};
+pub use scan::{RangeFormat, RangeUnit, RealtimeIndex, Scan, StatusByte};
 pub use telegram::{Telegram, encode_telegram};
 
 /// Start of every telegram.

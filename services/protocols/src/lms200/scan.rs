@@ -77,6 +77,13 @@ impl StatusByte {
     }
 }
 
+/// The real-time index a scan may carry, in the width it was sent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum RealtimeIndex {
+    U8(u8),
+    U16(u16),
+}
+
 /// One decoded scan (reply 0xB0).
 ///
 /// `ranges_mm[i]` is beam `i` (beam 0 points to the robot's right, `-90 + i * resolution` degrees);
@@ -93,9 +100,9 @@ pub struct Scan {
     /// Count word bits 11-12: index of a partial scan (0 for full scans).
     pub partial_scan_index: u8,
     /// Bytes between the values and the status byte, present only when the availability level
-    /// enables real-time indices. Width is UNVERIFIED (sicktoolbox reads one byte), so 1 or 2 bytes
-    /// are kept as sent (little-endian).
-    pub realtime_index: Option<u16>,
+    /// enables real-time indices. Their width is UNVERIFIED (sicktoolbox reads one byte), so one
+    /// or two bytes are kept exactly as sent.
+    pub realtime_index: Option<RealtimeIndex>,
     pub status: StatusByte,
 }
 
@@ -138,8 +145,8 @@ impl Scan {
         }
         let realtime_index = match &data[values_end..status_at] {
             [] => None,
-            [a] => Some(u16::from(*a)),
-            [a, b] => Some(u16::from_le_bytes([*a, *b])),
+            [a] => Some(RealtimeIndex::U8(*a)),
+            [a, b] => Some(RealtimeIndex::U16(u16::from_le_bytes([*a, *b]))),
             _ => unreachable!("checked above"),
         };
         let bits = format.range_bits();
@@ -220,8 +227,8 @@ impl Scan {
         }
         match self.realtime_index {
             None => {}
-            Some(i) if i <= 0xFF => out.push(i as u8),
-            Some(i) => out.extend_from_slice(&i.to_le_bytes()),
+            Some(RealtimeIndex::U8(i)) => out.push(i),
+            Some(RealtimeIndex::U16(i)) => out.extend_from_slice(&i.to_le_bytes()),
         }
         out.push(self.status.0);
         Ok(())
@@ -311,7 +318,7 @@ mod tests {
             Err(LmsError::UnknownUnit(2))
         );
         let with_index = Scan::decode(&[0x00, 0x40, 0x34, 0x12, 0x10], RangeFormat::Bits13).unwrap();
-        assert_eq!(with_index.realtime_index, Some(0x1234));
+        assert_eq!(with_index.realtime_index, Some(RealtimeIndex::U16(0x1234)));
     }
 
     #[test]
