@@ -1,0 +1,165 @@
+//! The absolute measurements the filter takes, and their checks before they may touch the state.
+//!
+//! Every measurement carries the time it was TAKEN (not received) and its own variance: the tilt
+//! sensor, the laser and the vision pipeline each know best how good a given sample is.
+
+use nalgebra::Vector3;
+
+use crate::params::FilterSettings;
+use crate::quat::wrap_angle;
+use crate::status::Rejection;
+use crate::update::HeadingModel;
+
+/// What the tilt sensor reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TiltObservation {
+    /// A 2-axis inclinometer (the paper's TCM2): pitch `asin(u_x)` (nose up positive) and roll
+    /// `atan2(u_y, u_z)` (left side up positive) of the up direction `u` seen in the body; these are
+    /// the ZYX Euler pitch and roll of [`crate::JplQuat::yaw_pitch_roll`]. The acquisition maps the
+    /// sensor's own sign convention onto this one.
+    Angles {
+        pitch_rad: f64,
+        roll_rad: f64,
+        variance_rad2: f64,
+    },
+    /// A 3-axis accelerometer's specific force in the body frame, m/s² (+g on the up axis at rest).
+    /// Its direction is fused as the gravity direction; samples whose norm is far from g are refused.
+    SpecificForce { body_m_s2: [f64; 3], variance_rad2: f64 },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TiltMeasurement {
+    /// Time the sample was taken, s.
+    pub t: f64,
+    pub observation: TiltObservation,
+}
+
+/// Where a heading came from (counted separately).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum HeadingSource {
+    Laser,
+    Vision,
+    /// Anything else: a replayed reference, a test.
+    Other,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingMeasurement {
+    /// Time the scan or frame was taken, s (its processing delay is what the history absorbs).
+    pub t: f64,
+    /// Heading relative to the staircase's x axis, counterclockwise positive, rad.
+    pub heading_rad: f64,
+    pub variance_rad2: f64,
+    pub source: HeadingSource,
+    pub model: HeadingModel,
+}
+
+/// A tilt sample that passed its checks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum ValidTilt {
+    Angles {
+        pitch: f64,
+        roll: f64,
+        var: f64,
+    },
+    /// Unit up direction in the body.
+    Up {
+        dir: Vector3<f64>,
+        var: f64,
+    },
+}
+
+impl ValidTilt {
+    /// The up direction in the body this sample implies.
+    pub(crate) fn up_in_body(&self) -> Vector3<f64> {
+        match *self {
+            ValidTilt::Angles { pitch, roll, .. } => {
+                Vector3::new(pitch.sin(), pitch.cos() * roll.sin(), pitch.cos() * roll.cos())
+            }
+            ValidTilt::Up { dir, .. } => dir,
+        }
+    }
+
+    pub(crate) fn variance(&self) -> f64 {
+        match *self {
+            ValidTilt::Angles { var, .. } | ValidTilt::Up { var, .. } => var,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ValidHeading {
+    pub heading: f64,
+    pub var: f64,
+    pub model: HeadingModel,
+}
+
+/// Largest variance accepted (1 rad²): beyond it a measurement says nothing and is a caller's bug.
+const MAX_VARIANCE: f64 = 1.0;
+
+fn check_variance(v: f64) -> Result<f64, Rejection> {
+    if !v.is_finite() {
+        Err(Rejection::NonFinite)
+    } else if v <= 0.0 || v > MAX_VARIANCE {
+        Err(Rejection::InvalidVariance)
+    } else {
+        Ok(v)
+    }
+}
+
+pub(crate) fn check_tilt(m: &TiltMeasurement, s: &FilterSettings) -> Result<ValidTilt, Rejection> {
+    if !m.t.is_finite() {
+        return Err(Rejection::NonFinite);
+    }
+    match m.observation {
+        TiltObservation::Angles {
+            pitch_rad,
+            roll_rad,
+            variance_rad2,
+        } => {
+            if !(pitch_rad.is_finite() && roll_rad.is_finite()) {
+                return Err(Rejection::NonFinite);
+            }
+            let var = check_variance(variance_rad2)?;
+            let range = s.limits.tilt_range_rad;
+            if pitch_rad.abs() > range || roll_rad.abs() > range {
+                return Err(Rejection::OutOfRange);
+            }
+            Ok(ValidTilt::Angles {
+                pitch: pitch_rad,
+                roll: roll_rad,
+                var,
+            })
+        }
+        TiltObservation::SpecificForce {
+            body_m_s2,
+            variance_rad2,
+        } => {
+            let a = Vector3::from(body_m_s2);
+            if !a.iter().all(|x| x.is_finite()) {
+                return Err(Rejection::NonFinite);
+            }
+            let var = check_variance(variance_rad2)?;
+            let norm = a.norm();
+            if norm < 1e-9 {
+                return Err(Rejection::OutOfRange);
+            }
+            if (norm - s.gravity).abs() > s.max_accel_norm_error * s.gravity {
+                return Err(Rejection::BodyAcceleration);
+            }
+            Ok(ValidTilt::Up { dir: a / norm, var })
+        }
+    }
+}
+
+pub(crate) fn check_heading(m: &HeadingMeasurement) -> Result<ValidHeading, Rejection> {
+    if !(m.t.is_finite() && m.heading_rad.is_finite()) {
+        return Err(Rejection::NonFinite);
+    }
+    let var = check_variance(m.variance_rad2)?;
+    Ok(ValidHeading {
+        heading: wrap_angle(m.heading_rad),
+        var,
+        model: m.model,
+    })
+}

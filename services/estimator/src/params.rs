@@ -1,0 +1,381 @@
+//! `config/estimator.toml`: the filter's tuning, its gates and bookkeeping limits, and the BROAD replay.
+//!
+//! Angles are in degrees in the file (people edit it) and converted once into radians in
+//! [`FilterSettings`]. The gyro noise here is what the FILTER ASSUMES, a tuning knob usually set above
+//! the data sheet (robot.toml) to cover what the model leaves out (scale factor, vibration,
+//! quantisation); the sensor ranges are robot facts and come from robot.toml through [`SensorLimits`].
+
+use serde::Deserialize;
+use stair_config::robot::{GRAVITY, RobotModel};
+use stair_config::{Validate, Validator};
+
+use crate::propagation::GyroNoise;
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorParams {
+    pub noise: NoiseParams,
+    pub init: InitParams,
+    pub gyro: GyroInputParams,
+    pub tilt: TiltParams,
+    pub heading: HeadingParams,
+    pub history: HistoryParams,
+    pub health: HealthParams,
+    pub replay: ReplayParams,
+}
+
+/// Continuous-time noises the filter assumes (paper eqs. 7 and 9: N_r and N_w).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseParams {
+    /// σ_r, deg/s/√Hz.
+    pub gyro_rate_density_deg_s_rt_hz: f64,
+    /// σ_w, deg/s/√s.
+    pub gyro_bias_walk_deg_s_rt_s: f64,
+    /// 1-σ of the true rate while it is not measured (a gap, a stuck axis): the attitude variance of
+    /// such an axis grows as (σ·T)² over T seconds, the honest bound for an unknown, roughly constant rate.
+    pub unknown_rate_sigma_deg_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitParams {
+    /// Extra 1-σ on top of the first tilt measurement's own (motion since it was taken).
+    pub tilt_sigma_deg: f64,
+    /// Extra 1-σ on top of the first heading measurement's own.
+    pub heading_sigma_deg: f64,
+    /// Bias 1-σ when the robot did not rest long enough to measure it.
+    pub bias_sigma_deg_s: f64,
+    /// The first tilt and heading must be at most this far apart in time.
+    pub max_pairing_s: f64,
+    /// A still period at least this long before initialisation gives the initial bias (its mean rate).
+    pub rest_min_s: f64,
+    /// Largest spread (max − min) of any gyro axis over a still period.
+    pub rest_max_spread_deg_s: f64,
+    /// Bias 1-σ after a still period of `rest_min_s`.
+    pub rest_bias_sigma_deg_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GyroInputParams {
+    /// A longer interval between gyro samples is a gap: propagated at zero rate with the unknown-rate
+    /// covariance growth, and the status degraded.
+    pub max_gap_s: f64,
+    /// An axis repeating the identical raw value this many samples while another axis moves is stuck.
+    pub stuck_samples: u32,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TiltParams {
+    /// χ² gate on the tilt residual (2 degrees of freedom for both forms: 13.8 is p = 0.001).
+    pub gate_chi2: f64,
+    /// Accelerometer samples with | |a| − g | above this fraction of g carry body acceleration.
+    pub max_accel_norm_error: f64,
+    /// After this many gate rejections in a row the next sample is taken ungated (the filter, not the
+    /// sensor, is then the likelier culprit).
+    pub max_consecutive_rejections: u32,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeadingParams {
+    /// χ² gate on the heading residual (1 degree of freedom: 10.8 is p = 0.001).
+    pub gate_chi2: f64,
+    /// Headings are refused where they are ill-conditioned: cos(pitch) below this (the tan θ terms).
+    pub min_cos_pitch: f64,
+    pub max_consecutive_rejections: u32,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HistoryParams {
+    /// How far back a late measurement can still be fused at its own time.
+    pub span_s: f64,
+    /// Hard bound on stored events (gyro samples and measurements) whatever the rates.
+    pub max_entries: u32,
+    /// A measurement stamped up to this far ahead of the last gyro sample is fused (the attitude is
+    /// held at the last rate up to it); beyond, it is refused.
+    pub max_lead_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HealthParams {
+    /// Status is degraded while the tilt 1-σ exceeds this.
+    pub max_tilt_sigma_deg: f64,
+    /// Status is degraded while the heading 1-σ exceeds this.
+    pub max_heading_sigma_deg: f64,
+    /// A gap or a covariance recovery keeps the status degraded this long.
+    pub degraded_hold_s: f64,
+    /// Floor on the diagonal when a covariance that lost positive definiteness is rebuilt (rad², (rad/s)²).
+    pub min_variance: f64,
+}
+
+/// The BROAD replay (`stairctl replay imu`): how the IMU log is turned into the filter's sensors.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplayParams {
+    /// The accelerometer is block-averaged to this rate and fused as the tilt sensor.
+    pub tilt_rate_hz: f64,
+    /// 1-σ of the gravity direction of one averaged block, deg (body acceleration dominates it).
+    pub tilt_sigma_deg: f64,
+    /// Heading measurements: the reference yaw plus Gaussian noise at this rate and 1-σ.
+    pub heading_rate_hz: f64,
+    pub heading_noise_deg: f64,
+    /// Delivery delay of each heading after the time it was taken (exercises late fusion).
+    pub heading_delay_s: f64,
+    pub seed: u64,
+    /// Range of the logged IMU's gyros (not the robot's).
+    pub gyro_range_deg_s: f64,
+    /// The noise the filter assumes for the logged IMU's gyros (they are not the robot's QRS11s):
+    /// replaces `noise.gyro_rate_density_deg_s_rt_hz` and `noise.gyro_bias_walk_deg_s_rt_s` in a replay.
+    pub gyro_rate_density_deg_s_rt_hz: f64,
+    pub gyro_bias_walk_deg_s_rt_s: f64,
+}
+
+/// Ranges of the physical sensors, from robot.toml (or, for a replayed log, of that log's sensors).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorLimits {
+    pub gyro_range_rad_s: f64,
+    /// Largest pitch or roll the inclinometer reports.
+    pub tilt_range_rad: f64,
+}
+
+impl SensorLimits {
+    pub fn from_robot(robot: &RobotModel) -> Self {
+        Self {
+            gyro_range_rad_s: robot.sensors.gyro.range_deg_s.to_radians(),
+            tilt_range_rad: robot.sensors.tilt.range_deg.to_radians(),
+        }
+    }
+}
+
+/// Everything the filter needs, in SI units and radians, derived once from the TOML.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FilterSettings {
+    pub noise: GyroNoise,
+    pub unknown_rate_sigma: f64,
+    pub init_tilt_sigma: f64,
+    pub init_heading_sigma: f64,
+    pub init_bias_sigma: f64,
+    pub init_max_pairing_s: f64,
+    pub rest_min_s: f64,
+    pub rest_max_spread: f64,
+    pub rest_bias_sigma: f64,
+    pub max_gap_s: f64,
+    pub stuck_samples: u32,
+    pub tilt_gate_chi2: f64,
+    pub max_accel_norm_error: f64,
+    pub tilt_max_consecutive_rejections: u32,
+    pub heading_gate_chi2: f64,
+    pub heading_min_cos_pitch: f64,
+    pub heading_max_consecutive_rejections: u32,
+    pub history_span_s: f64,
+    pub history_max_entries: usize,
+    pub max_lead_s: f64,
+    pub max_tilt_sigma: f64,
+    pub max_heading_sigma: f64,
+    pub degraded_hold_s: f64,
+    pub min_variance: f64,
+    pub gravity: f64,
+    pub limits: SensorLimits,
+}
+
+impl FilterSettings {
+    pub fn new(p: &EstimatorParams, limits: SensorLimits) -> Self {
+        let r = f64::to_radians;
+        Self {
+            noise: GyroNoise {
+                rate_density: r(p.noise.gyro_rate_density_deg_s_rt_hz),
+                bias_walk_density: r(p.noise.gyro_bias_walk_deg_s_rt_s),
+            },
+            unknown_rate_sigma: r(p.noise.unknown_rate_sigma_deg_s),
+            init_tilt_sigma: r(p.init.tilt_sigma_deg),
+            init_heading_sigma: r(p.init.heading_sigma_deg),
+            init_bias_sigma: r(p.init.bias_sigma_deg_s),
+            init_max_pairing_s: p.init.max_pairing_s,
+            rest_min_s: p.init.rest_min_s,
+            rest_max_spread: r(p.init.rest_max_spread_deg_s),
+            rest_bias_sigma: r(p.init.rest_bias_sigma_deg_s),
+            max_gap_s: p.gyro.max_gap_s,
+            stuck_samples: p.gyro.stuck_samples,
+            tilt_gate_chi2: p.tilt.gate_chi2,
+            max_accel_norm_error: p.tilt.max_accel_norm_error,
+            tilt_max_consecutive_rejections: p.tilt.max_consecutive_rejections,
+            heading_gate_chi2: p.heading.gate_chi2,
+            heading_min_cos_pitch: p.heading.min_cos_pitch,
+            heading_max_consecutive_rejections: p.heading.max_consecutive_rejections,
+            history_span_s: p.history.span_s,
+            history_max_entries: p.history.max_entries as usize,
+            max_lead_s: p.history.max_lead_s,
+            max_tilt_sigma: r(p.health.max_tilt_sigma_deg),
+            max_heading_sigma: r(p.health.max_heading_sigma_deg),
+            degraded_hold_s: p.health.degraded_hold_s,
+            min_variance: p.health.min_variance,
+            gravity: GRAVITY,
+            limits,
+        }
+    }
+}
+
+impl Validate for EstimatorParams {
+    fn validate(&self, v: &mut Validator) {
+        v.section("noise", &self.noise);
+        v.section("init", &self.init);
+        v.section("gyro", &self.gyro);
+        v.section("tilt", &self.tilt);
+        v.section("heading", &self.heading);
+        v.section("history", &self.history);
+        v.section("health", &self.health);
+        v.section("replay", &self.replay);
+        v.ensure(
+            "history.max_lead_s",
+            self.history.max_lead_s < self.history.span_s,
+            "the lead allowance must be shorter than the history it is kept in",
+        );
+    }
+}
+
+impl Validate for NoiseParams {
+    fn validate(&self, v: &mut Validator) {
+        v.range(
+            "gyro_rate_density_deg_s_rt_hz",
+            self.gyro_rate_density_deg_s_rt_hz,
+            1e-6,
+            10.0,
+        );
+        v.range(
+            "gyro_bias_walk_deg_s_rt_s",
+            self.gyro_bias_walk_deg_s_rt_s,
+            1e-8,
+            1.0,
+        );
+        v.range(
+            "unknown_rate_sigma_deg_s",
+            self.unknown_rate_sigma_deg_s,
+            0.1,
+            2000.0,
+        );
+    }
+}
+
+impl Validate for InitParams {
+    fn validate(&self, v: &mut Validator) {
+        v.range("tilt_sigma_deg", self.tilt_sigma_deg, 0.0, 90.0);
+        v.range("heading_sigma_deg", self.heading_sigma_deg, 0.0, 180.0);
+        v.range("bias_sigma_deg_s", self.bias_sigma_deg_s, 1e-4, 50.0);
+        v.range("max_pairing_s", self.max_pairing_s, 0.0, 60.0);
+        v.range("rest_min_s", self.rest_min_s, 0.05, 600.0);
+        v.range("rest_max_spread_deg_s", self.rest_max_spread_deg_s, 1e-3, 50.0);
+        v.range("rest_bias_sigma_deg_s", self.rest_bias_sigma_deg_s, 1e-5, 50.0);
+        v.ensure(
+            "rest_bias_sigma_deg_s",
+            self.rest_bias_sigma_deg_s <= self.bias_sigma_deg_s,
+            "resting must not make the bias less certain than not resting",
+        );
+    }
+}
+
+impl Validate for GyroInputParams {
+    fn validate(&self, v: &mut Validator) {
+        v.range("max_gap_s", self.max_gap_s, 1e-4, 10.0);
+        v.range_int("stuck_samples", self.stuck_samples, 3, 100_000);
+    }
+}
+
+impl Validate for TiltParams {
+    fn validate(&self, v: &mut Validator) {
+        v.range("gate_chi2", self.gate_chi2, 1.0, 1e6);
+        v.range("max_accel_norm_error", self.max_accel_norm_error, 0.001, 1.0);
+        v.range_int(
+            "max_consecutive_rejections",
+            self.max_consecutive_rejections,
+            1,
+            100_000,
+        );
+    }
+}
+
+impl Validate for HeadingParams {
+    fn validate(&self, v: &mut Validator) {
+        v.range("gate_chi2", self.gate_chi2, 1.0, 1e6);
+        v.range("min_cos_pitch", self.min_cos_pitch, 0.01, 1.0);
+        v.range_int(
+            "max_consecutive_rejections",
+            self.max_consecutive_rejections,
+            1,
+            100_000,
+        );
+    }
+}
+
+impl Validate for HistoryParams {
+    fn validate(&self, v: &mut Validator) {
+        v.range("span_s", self.span_s, 0.0, 10.0);
+        v.range_int("max_entries", self.max_entries, 2, 1_000_000);
+        v.range("max_lead_s", self.max_lead_s, 0.0, 1.0);
+    }
+}
+
+impl Validate for HealthParams {
+    fn validate(&self, v: &mut Validator) {
+        v.range("max_tilt_sigma_deg", self.max_tilt_sigma_deg, 0.01, 90.0);
+        v.range("max_heading_sigma_deg", self.max_heading_sigma_deg, 0.01, 180.0);
+        v.range("degraded_hold_s", self.degraded_hold_s, 0.0, 600.0);
+        v.range("min_variance", self.min_variance, 1e-20, 1e-3);
+    }
+}
+
+impl Validate for ReplayParams {
+    fn validate(&self, v: &mut Validator) {
+        v.range("tilt_rate_hz", self.tilt_rate_hz, 0.1, 1000.0);
+        v.range("tilt_sigma_deg", self.tilt_sigma_deg, 0.001, 45.0);
+        v.range("heading_rate_hz", self.heading_rate_hz, 0.1, 1000.0);
+        v.range("heading_noise_deg", self.heading_noise_deg, 0.001, 45.0);
+        v.range("heading_delay_s", self.heading_delay_s, 0.0, 5.0);
+        v.range("gyro_range_deg_s", self.gyro_range_deg_s, 10.0, 10_000.0);
+        v.range(
+            "gyro_rate_density_deg_s_rt_hz",
+            self.gyro_rate_density_deg_s_rt_hz,
+            1e-6,
+            10.0,
+        );
+        v.range(
+            "gyro_bias_walk_deg_s_rt_s",
+            self.gyro_bias_walk_deg_s_rt_s,
+            1e-8,
+            1.0,
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use stair_config::ConfigDir;
+
+    #[test]
+    fn shipped_config_loads_and_validates() {
+        let dir = ConfigDir::discover(None).unwrap();
+        let p: EstimatorParams = dir.load("estimator.toml").unwrap();
+        let robot: RobotModel = dir.load("robot.toml").unwrap();
+        let s = FilterSettings::new(&p, SensorLimits::from_robot(&robot));
+        assert!(s.noise.rate_density > 0.0 && s.history_max_entries >= 2);
+        assert!((s.limits.gyro_range_rad_s - 200f64.to_radians()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_ranges_are_refused_with_their_key() {
+        let dir = ConfigDir::discover(None).unwrap();
+        let text = std::fs::read_to_string(dir.path("estimator.toml")).unwrap();
+        let path = std::path::Path::new("estimator.toml");
+        let unknown = text.replace("[noise]", "[noise]\nsurprise = 1");
+        let err = stair_config::parse::<EstimatorParams>(path, &unknown).unwrap_err();
+        assert!(err.to_string().contains("surprise"), "{err}");
+        let bad = text.replace("max_gap_s = ", "max_gap_s = -");
+        let err = stair_config::parse::<EstimatorParams>(path, &bad).unwrap_err();
+        assert!(err.to_string().contains("gyro.max_gap_s"), "{err}");
+    }
+}

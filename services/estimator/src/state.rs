@@ -1,0 +1,259 @@
+//! The filter's state and the one function that advances it by an event (a gyro sample, a coasting
+//! step, a measurement). The history replays the same function, so live fusion and late fusion cannot
+//! drift apart.
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::measurement::{ValidHeading, ValidTilt};
+use crate::params::FilterSettings;
+use crate::propagation::{Matrix6, propagate_covariance, rotate, transition};
+use crate::quat::JplQuat;
+use crate::status::Rejection;
+use crate::update::{self, Innovation, Linearised, UpdateError};
+
+/// A gyro sample that passed its checks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct GyroStep {
+    pub t: f64,
+    /// Raw rate, rad/s.
+    pub rate: Vector3<f64>,
+    /// Axes whose reading is usable (false: stuck).
+    pub trusted: [bool; 3],
+    /// The interval before this sample was a gap: it is propagated blind, at zero rate.
+    pub gap: bool,
+}
+
+/// Something that advances the state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Event {
+    /// The state the history starts from (initialisation or resume).
+    Start {
+        t: f64,
+    },
+    Gyro(GyroStep),
+    /// No gyro data up to `t`: propagate blind at zero rate (the shell calls this during gaps).
+    Coast {
+        t: f64,
+    },
+    Tilt {
+        t: f64,
+        tilt: ValidTilt,
+    },
+    Heading {
+        t: f64,
+        heading: ValidHeading,
+    },
+}
+
+impl Event {
+    pub(crate) fn t(&self) -> f64 {
+        match *self {
+            Event::Start { t } | Event::Coast { t } | Event::Tilt { t, .. } | Event::Heading { t, .. } => t,
+            Event::Gyro(g) => g.t,
+        }
+    }
+}
+
+/// Attitude, bias, covariance and what propagation needs to continue (all `Copy`, so the history can
+/// keep one per event).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct CoreState {
+    pub t: f64,
+    /// `^B_G q̄`.
+    pub q: JplQuat,
+    /// Gyro bias estimate b̂, rad/s.
+    pub bias: Vector3<f64>,
+    /// Covariance of `[δθ (body frame); Δb]`.
+    pub p: Matrix6,
+    /// The last gyro sample's raw rate and usable axes: held to advance to a measurement's time.
+    pub hold_rate: Vector3<f64>,
+    pub hold_trusted: [bool; 3],
+    /// Per body axis, how long its rate has been unknown so far (s).
+    pub blind_s: [f64; 3],
+    pub last_gap_t: f64,
+    pub last_recovery_t: f64,
+    pub recoveries: u64,
+}
+
+impl CoreState {
+    pub(crate) fn new(t: f64, q: JplQuat, bias: Vector3<f64>, p: Matrix6) -> Self {
+        Self {
+            t,
+            q,
+            bias,
+            p,
+            hold_rate: bias,
+            hold_trusted: [true; 3],
+            blind_s: [0.0; 3],
+            last_gap_t: f64::NEG_INFINITY,
+            last_recovery_t: f64::NEG_INFINITY,
+            recoveries: 0,
+        }
+    }
+
+    pub(crate) fn is_finite(&self) -> bool {
+        self.t.is_finite()
+            && self.q.is_finite()
+            && self.bias.iter().all(|x| x.is_finite())
+            && self.p.iter().all(|x| x.is_finite())
+    }
+
+    /// Propagate `dt` seconds with the raw `rate`, ignoring the axes that are not `trusted`.
+    ///
+    /// An untrusted axis is propagated at zero compensated rate; its bias no longer enters its angle
+    /// (Ψ's column is zeroed, since F's −I becomes −S with S selecting the used axes), and its angle
+    /// variance grows as (σ_u T)² over the T seconds it has been blind: an unknown but steady rate.
+    pub(crate) fn step(&mut self, rate: &Vector3<f64>, trusted: [bool; 3], dt: f64, s: &FilterSettings) {
+        if dt <= 0.0 {
+            return;
+        }
+        let mut w = rate - self.bias;
+        for (i, &ok) in trusted.iter().enumerate() {
+            if !ok {
+                w[i] = 0.0;
+            }
+        }
+        self.q = rotate(&self.q, &w, dt);
+        let (mut phi, qd) = transition(&w, dt, &s.noise);
+        for (i, &ok) in trusted.iter().enumerate() {
+            if !ok {
+                for r in 0..3 {
+                    phi[(r, 3 + i)] = 0.0;
+                }
+            }
+        }
+        self.p = propagate_covariance(&self.p, &phi, &qd);
+        let su2 = s.unknown_rate_sigma * s.unknown_rate_sigma;
+        for (i, &ok) in trusted.iter().enumerate() {
+            if ok {
+                self.blind_s[i] = 0.0;
+            } else {
+                let t0 = self.blind_s[i];
+                let t1 = t0 + dt;
+                self.p[(i, i)] += su2 * (t1 * t1 - t0 * t0);
+                self.blind_s[i] = t1;
+            }
+        }
+        self.t += dt;
+    }
+
+    fn advance_to(&mut self, t: f64, s: &FilterSettings) {
+        if t > self.t {
+            let (rate, trusted) = (self.hold_rate, self.hold_trusted);
+            self.step(&rate, trusted, t - self.t, s);
+        }
+    }
+
+    fn fuse<const M: usize>(
+        &mut self,
+        lin: Option<Linearised<M>>,
+        gate: Option<f64>,
+    ) -> Result<Innovation, Rejection> {
+        let lin = lin.ok_or(Rejection::IllConditioned)?;
+        update::apply(&mut self.q, &mut self.bias, &mut self.p, &lin, gate).map_err(|e| match e {
+            UpdateError::SingularInnovation => Rejection::Numerical,
+            UpdateError::Gated(_) => Rejection::Gated,
+        })
+    }
+
+    /// Apply `event`. Measurements are gated with `gate` (`None`: ungated). On `Err` the state may be
+    /// partly advanced: callers apply events to a copy and keep it only on success.
+    pub(crate) fn apply(
+        &mut self,
+        event: &Event,
+        gate: Option<f64>,
+        s: &FilterSettings,
+    ) -> Result<Option<Innovation>, Rejection> {
+        let result = match *event {
+            Event::Start { .. } => Ok(None),
+            Event::Gyro(g) => {
+                let dt = g.t - self.t;
+                if g.gap {
+                    self.step(&self.bias.clone(), [false; 3], dt, s);
+                    self.last_gap_t = g.t;
+                } else {
+                    self.step(&g.rate, g.trusted, dt, s);
+                }
+                self.t = self.t.max(g.t);
+                self.hold_rate = g.rate;
+                self.hold_trusted = g.trusted;
+                Ok(None)
+            }
+            Event::Coast { t } => {
+                self.step(&self.bias.clone(), [false; 3], t - self.t, s);
+                self.last_gap_t = self.t;
+                // Until the gyro returns, any advance to a measurement's time is blind too.
+                self.hold_trusted = [false; 3];
+                Ok(None)
+            }
+            Event::Tilt { t, tilt } => {
+                self.advance_to(t, s);
+                match tilt {
+                    ValidTilt::Up { dir, var } => {
+                        self.fuse(Some(update::gravity_direction(&self.q, &dir, var.sqrt())), gate)
+                    }
+                    ValidTilt::Angles { pitch, roll, var } => {
+                        self.fuse(update::tilt_angles(&self.q, pitch, roll, var, var), gate)
+                    }
+                }
+                .map(Some)
+            }
+            Event::Heading { t, heading } => {
+                self.advance_to(t, s);
+                let lin = update::heading(
+                    &self.q,
+                    heading.heading,
+                    heading.var,
+                    heading.model,
+                    s.heading_min_cos_pitch,
+                );
+                self.fuse(lin, gate).map(Some)
+            }
+        };
+        self.keep_covariance_healthy(s);
+        result
+    }
+
+    /// Symmetric, finite and positive definite, or rebuilt: the diagonal is kept (floored) and the
+    /// correlations dropped, which can only make the filter more cautious. Counted and timestamped
+    /// so the status can say so.
+    pub(crate) fn keep_covariance_healthy(&mut self, s: &FilterSettings) {
+        let healthy = self.p.iter().all(|x| x.is_finite())
+            && (0..6).all(|i| self.p[(i, i)] > 0.0)
+            && self.p.cholesky().is_some();
+        if healthy {
+            return;
+        }
+        let fallback = initial_diagonal(s);
+        let mut rebuilt = Matrix6::zeros();
+        for i in 0..6 {
+            let d = self.p[(i, i)];
+            rebuilt[(i, i)] = if d.is_finite() {
+                d.abs().max(s.min_variance)
+            } else {
+                fallback[i]
+            };
+        }
+        self.p = rebuilt;
+        self.recoveries += 1;
+        self.last_recovery_t = self.t;
+    }
+
+    /// Attitude covariance expressed in the global frame (δθ_G = R_GL δθ_B).
+    pub(crate) fn attitude_covariance_global(&self) -> Matrix3<f64> {
+        let r = self.q.rotation_matrix().transpose();
+        let pa: Matrix3<f64> = self.p.fixed_view::<3, 3>(0, 0).into();
+        r * pa * r.transpose()
+    }
+}
+
+/// The diagonal a covariance falls back to when nothing of it can be kept.
+fn initial_diagonal(s: &FilterSettings) -> [f64; 6] {
+    let t = s
+        .init_tilt_sigma
+        .max(s.init_heading_sigma)
+        .powi(2)
+        .max(s.min_variance);
+    let b = s.init_bias_sigma.powi(2).max(s.min_variance);
+    [t, t, t, b, b, b]
+}
