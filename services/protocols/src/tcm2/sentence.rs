@@ -100,10 +100,16 @@ impl OutputWord {
             return Err(Tcm2Error::NoFields);
         }
         while let Some((&letter, after)) = rest.split_first() {
-            let end = after
-                .iter()
-                .position(|c| c.is_ascii_uppercase())
-                .unwrap_or(after.len());
+            // The error code's hex digits may be uppercase letters, so it is three bytes long by
+            // definition; a number ends at the next field letter.
+            let end = if letter == b'E' {
+                after.len().min(3)
+            } else {
+                after
+                    .iter()
+                    .position(|c| c.is_ascii_uppercase())
+                    .unwrap_or(after.len())
+            };
             let (value, tail) = after.split_at(end);
             let slot = match FIELDS.iter().position(|&(l, _)| l == letter) {
                 Some(s) => s,
@@ -283,6 +289,15 @@ mod tests {
         assert_eq!(OutputWord::parse_body(b"P-91.0"), Err(Tcm2Error::OutOfRange('P')));
         assert_eq!(OutputWord::parse_body(b"C1.0P"), Err(Tcm2Error::BadField('P')));
         assert_eq!(OutputWord::parse_body(b""), Err(Tcm2Error::NoFields));
+        assert_eq!(
+            OutputWord::parse_body(b"C1.0E0AB").unwrap().error,
+            Some(ErrorCode(0x0AB))
+        );
+        assert_eq!(OutputWord::parse_body(b"C1.0E0A"), Err(Tcm2Error::BadErrorCode));
+        assert_eq!(
+            OutputWord::parse_body(b"E0ABC1.0"),
+            Err(Tcm2Error::FieldOrder('C'))
+        );
     }
 
     #[test]
