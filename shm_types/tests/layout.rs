@@ -30,21 +30,21 @@ pinned! {
     Header => (40, 8, "stair.Header.v1"),
     GyroSample => (32, 8, "stair.GyroSample.v1"),
     TiltSample => (24, 8, "stair.TiltSample.v1"),
-    LaserScan => (740, 4, "stair.LaserScan.v1"),
+    LaserScan => (736, 4, "stair.LaserScan.v1"),
     CameraFrame => (307_216, 4, "stair.CameraFrame.v1"),
     CanFrame => (12, 2, "stair.CanFrame.v1"),
     MotorFeedback => (40, 8, "stair.MotorFeedback.v1"),
     LaserWalls => (48, 8, "stair.LaserWalls.v1"),
     VisionEdges => (40, 8, "stair.VisionEdges.v1"),
-    AttitudeEstimate => (392, 8, "stair.AttitudeEstimate.v1"),
+    AttitudeEstimate => (400, 8, "stair.AttitudeEstimate.v1"),
     EstimatorCheckpoint => (360, 8, "stair.EstimatorCheckpoint.v1"),
     TrackCommand => (32, 8, "stair.TrackCommand.v1"),
     DrivePermit => (24, 8, "stair.DrivePermit.v1"),
-    Heartbeat => (584, 8, "stair.Heartbeat.v1"),
+    Heartbeat => (568, 8, "stair.Heartbeat.v1"),
     LatencySnapshot => (8288, 8, "stair.LatencySnapshot.v1"),
     LifecycleRequest => (48, 8, "stair.LifecycleRequest.v1"),
     LifecycleResponse => (48, 8, "stair.LifecycleResponse.v1"),
-    SimTruth => (112, 8, "stair.SimTruth.v1"),
+    SimTruth => (104, 8, "stair.SimTruth.v1"),
     SimFault => (56, 8, "stair.SimFault.v1"),
     SimDevices => (160, 1, "stair.SimDevices.v1"),
 }
@@ -116,3 +116,4 @@ fn every_topic_is_visited_once_with_a_sane_qos() {
         "perception takes the newest frame"
     );
 }
+
