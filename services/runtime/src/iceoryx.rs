@@ -1,0 +1,40 @@
+//! The project's iceoryx2 configuration, built explicitly from `config/ipc.toml`.
+
+use std::time::Duration;
+
+use iceoryx2::config::Config;
+use iceoryx2::prelude::*;
+use stair_config::ipc::IpcConfig;
+
+use crate::RuntimeError;
+
+/// iceoryx2's [`Config`] with the project's prefix (or `$STAIR_IPC_PREFIX`), root path and timeouts.
+pub fn iceoryx2_config(ipc: &IpcConfig) -> Result<Config, RuntimeError> {
+    let prefix = ipc.effective_prefix();
+    if !stair_config::ipc::prefix_is_valid(&prefix) {
+        return Err(RuntimeError::IpcSetting {
+            setting: "prefix",
+            reason: format!("{prefix:?} must be 1 to 32 characters of [A-Za-z0-9_-]"),
+        });
+    }
+    let mut cfg = Config::default();
+    cfg.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| RuntimeError::IpcSetting {
+        setting: "prefix",
+        reason: format!("{e:?}"),
+    })?;
+    let root = Path::new(ipc.root_path.as_bytes()).map_err(|e| RuntimeError::IpcSetting {
+        setting: "root_path",
+        reason: format!("{e:?}"),
+    })?;
+    cfg.global.set_root_path(&root);
+    cfg.global.creation_timeout = Duration::from_millis(ipc.creation_timeout_ms);
+    cfg.global.node.cleanup_dead_nodes_on_creation = ipc.cleanup_dead_nodes;
+    cfg.global.node.cleanup_dead_nodes_on_destruction = ipc.cleanup_dead_nodes;
+    cfg.global.service.cleanup_dead_nodes_on_open = ipc.cleanup_dead_nodes;
+    Ok(cfg)
+}
+
+/// Event id of "new data on the paired topic".
+pub const DATA_EVENT: EventId = EventId::new(0);
+/// Event id iceoryx2 emits when a dead publisher's node is cleaned up.
+pub const PUBLISHER_DEAD_EVENT: EventId = EventId::new(1);

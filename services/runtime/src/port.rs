@@ -1,0 +1,371 @@
+//! Typed publishers and subscribers: a data service paired with an event service of the same name,
+//! the header stamped on send, and the hop latency recorded on receive.
+
+use core::ops::Deref;
+use std::cell::Cell;
+use std::time::Duration;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use iceoryx2::sample_mut::SampleMut;
+use shm_types::{Header, LatencyKind, Message, SourceId, Topic};
+
+use crate::error::reason;
+use crate::telemetry::{HistogramId, SharedTelemetry};
+use crate::{RuntimeError, clock, iceoryx};
+
+type DataPublisher<T> = iceoryx2::port::publisher::Publisher<ipc::Service, T, Header>;
+type DataSubscriber<T> = iceoryx2::port::subscriber::Subscriber<ipc::Service, T, Header>;
+pub(crate) type DataService<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, Header>;
+pub(crate) type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+/// Open (or create, with the topic's QoS) the data and event services of `topic`.
+pub(crate) fn open_topic<T: Message>(
+    node: &Node<ipc::Service>,
+    topic: &Topic<T>,
+) -> Result<(DataService<T>, EventService), RuntimeError> {
+    let fail = |e: String| RuntimeError::OpenTopic {
+        topic: topic.name,
+        reason: e,
+    };
+    let name: ServiceName = topic.name.try_into().map_err(|e| fail(reason(e)))?;
+    let q = topic.qos;
+    let data = node
+        .service_builder(&name)
+        .publish_subscribe::<T>()
+        .user_header::<Header>()
+        .max_publishers(q.max_publishers)
+        .max_subscribers(q.max_subscribers)
+        .max_nodes(q.max_nodes)
+        .subscriber_max_buffer_size(q.subscriber_buffer)
+        .history_size(q.history)
+        .subscriber_max_borrowed_samples(q.max_borrowed)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| fail(reason(e)))?;
+    let event = node
+        .service_builder(&name)
+        .event()
+        .max_notifiers(q.max_publishers)
+        .max_listeners(q.max_subscribers)
+        .max_nodes(q.max_nodes)
+        .notifier_dead_event(iceoryx::PUBLISHER_DEAD_EVENT)
+        .open_or_create()
+        .map_err(|e| fail(reason(e)))?;
+    Ok((data, event))
+}
+
+/// Publishes `T` on one topic: stamps the header, notifies the readers, records processing time.
+pub struct Publisher<T: Message> {
+    topic: &'static str,
+    data: DataPublisher<T>,
+    notifier: Notifier<ipc::Service>,
+    source: SourceId,
+    seq: Cell<u64>,
+    processing: HistogramId,
+    telemetry: SharedTelemetry,
+    // Keep the services open for as long as the ports live.
+    _services: (DataService<T>, EventService),
+}
+
+impl<T: Message> core::fmt::Debug for Publisher<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Publisher").field("topic", &self.topic).field("seq", &self.seq.get()).finish()
+    }
+}
+
+/// Where a published sample's data came from, for its header.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stamp {
+    /// When the data was acquired (sensor) or the time it describes (derived).
+    pub acquired_ns: u64,
+    /// Acquisition time of the oldest sensor sample it depends on.
+    pub origin_ns: u64,
+}
+
+impl Stamp {
+    /// A fresh sensor sample: acquired and origin are the same instant.
+    pub fn sensor(acquired_ns: u64) -> Self {
+        Self {
+            acquired_ns,
+            origin_ns: acquired_ns,
+        }
+    }
+
+    /// Data derived from an input with header `h`: inherits its times.
+    pub fn derived_from(h: &Header) -> Self {
+        Self {
+            acquired_ns: h.acquired_ns,
+            origin_ns: h.origin_ns,
+        }
+    }
+}
+
+impl<T: Message> Publisher<T> {
+    pub(crate) fn create(
+        node: &Node<ipc::Service>,
+        topic: &Topic<T>,
+        process: &str,
+        telemetry: SharedTelemetry,
+    ) -> Result<Self, RuntimeError> {
+        let (data_service, event_service) = open_topic(node, topic)?;
+        let fail = |port, e: String| RuntimeError::CreatePort {
+            topic: topic.name,
+            port,
+            reason: e,
+        };
+        let data = data_service
+            .publisher_builder()
+            .max_loaned_samples(topic.qos.max_loaned)
+            .create()
+            .map_err(|e| fail("publisher", reason(e)))?;
+        let notifier = event_service
+            .notifier_builder()
+            .create()
+            .map_err(|e| fail("notifier", reason(e)))?;
+        let processing = telemetry.borrow_mut().histogram(LatencyKind::PROCESSING, topic.name);
+        Ok(Self {
+            topic: topic.name,
+            data,
+            notifier,
+            source: SourceId::of(process),
+            seq: Cell::new(0),
+            processing,
+            telemetry,
+            _services: (data_service, event_service),
+        })
+    }
+
+    pub fn topic(&self) -> &'static str {
+        self.topic
+    }
+
+    /// Copy `value` into shared memory and publish it.
+    pub fn send(&self, stamp: Stamp, value: &T) -> Result<(), RuntimeError>
+    where
+        T: Copy,
+    {
+        let mut sample = self.loan()?;
+        *sample = *value;
+        self.publish(sample, stamp)
+    }
+
+    /// Borrow a zero-initialised sample in shared memory to fill in place (no copy: camera frames).
+    pub fn loan(&self) -> Result<Loan<T>, RuntimeError> {
+        let mut uninit = self.data.loan_uninit().map_err(|e| RuntimeError::Send {
+            topic: self.topic,
+            reason: reason(e),
+        })?;
+        // SAFETY: `Message` guarantees the all-zero pattern is a valid T; the loan is exclusively ours.
+        let sample = unsafe {
+            core::ptr::write_bytes(uninit.payload_mut().as_mut_ptr(), 0, 1);
+            uninit.assume_init()
+        };
+        Ok(Loan { sample })
+    }
+
+    /// Stamp the header of a filled loan, publish it and wake the readers.
+    pub fn publish(&self, loan: Loan<T>, stamp: Stamp) -> Result<(), RuntimeError> {
+        let Loan { mut sample } = loan;
+        let seq = self.seq.get() + 1;
+        self.seq.set(seq);
+        let now = clock::monotonic_ns();
+        *sample.user_header_mut() = Header {
+            seq,
+            acquired_ns: stamp.acquired_ns,
+            published_ns: now,
+            origin_ns: stamp.origin_ns,
+            source: self.source,
+            flags: 0,
+        };
+        let send_err = |e: String| RuntimeError::Send {
+            topic: self.topic,
+            reason: e,
+        };
+        sample.send().map_err(|e| send_err(reason(e)))?;
+        self.notifier
+            .notify_with_custom_event_id(iceoryx::DATA_EVENT)
+            .map_err(|e| send_err(reason(e)))?;
+        let mut t = self.telemetry.borrow_mut();
+        t.samples_out += 1;
+        if t.cycle_start_ns != 0 {
+            let start = t.cycle_start_ns;
+            t.record(self.processing, now.saturating_sub(start));
+        }
+        Ok(())
+    }
+}
+
+/// A sample borrowed from a publisher, written in place, then handed to [`Publisher::publish`].
+pub struct Loan<T: Message> {
+    sample: SampleMut<ipc::Service, T, Header>,
+}
+
+impl<T: Message> core::fmt::Debug for Loan<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("Loan")
+    }
+}
+
+impl<T: Message> Deref for Loan<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        self.sample.payload()
+    }
+}
+
+impl<T: Message> core::ops::DerefMut for Loan<T> {
+    fn deref_mut(&mut self) -> &mut T {
+        self.sample.payload_mut()
+    }
+}
+
+/// Receives `T` from one topic; sleeps in the process's WaitSet until its publisher notifies.
+pub struct Subscriber<T: Message> {
+    topic: &'static str,
+    data: DataSubscriber<T>,
+    listener: Listener<ipc::Service>,
+    deadline: Option<Duration>,
+    hop: HistogramId,
+    telemetry: SharedTelemetry,
+    last_seq: Cell<u64>,
+    _services: (DataService<T>, EventService),
+}
+
+impl<T: Message> core::fmt::Debug for Subscriber<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Subscriber").field("topic", &self.topic).finish()
+    }
+}
+
+/// A received sample, read in place in shared memory.
+pub struct Received<T: Message> {
+    sample: Sample<ipc::Service, T, Header>,
+    received_ns: u64,
+}
+
+impl<T: Message> core::fmt::Debug for Received<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Received").field("header", self.header()).finish()
+    }
+}
+
+impl<T: Message> Received<T> {
+    pub fn header(&self) -> &Header {
+        self.sample.user_header()
+    }
+
+    /// When this process took the sample, CLOCK_MONOTONIC ns.
+    pub fn received_ns(&self) -> u64 {
+        self.received_ns
+    }
+
+    /// Publish-to-receive time of this hop, ns.
+    pub fn hop_ns(&self) -> u64 {
+        self.header().hop_ns(self.received_ns)
+    }
+}
+
+impl<T: Message> Deref for Received<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        self.sample.payload()
+    }
+}
+
+impl<T: Message> Subscriber<T> {
+    pub(crate) fn create(
+        node: &Node<ipc::Service>,
+        topic: &Topic<T>,
+        deadline: Option<Duration>,
+        telemetry: SharedTelemetry,
+    ) -> Result<Self, RuntimeError> {
+        let (data_service, event_service) = open_topic(node, topic)?;
+        let fail = |port, e: String| RuntimeError::CreatePort {
+            topic: topic.name,
+            port,
+            reason: e,
+        };
+        let data = data_service
+            .subscriber_builder()
+            .buffer_size(topic.qos.subscriber_buffer)
+            .history_request(topic.qos.history)
+            .create()
+            .map_err(|e| fail("subscriber", reason(e)))?;
+        let listener = event_service
+            .listener_builder()
+            .create()
+            .map_err(|e| fail("listener", reason(e)))?;
+        let hop = telemetry.borrow_mut().histogram(LatencyKind::HOP, topic.name);
+        Ok(Self {
+            topic: topic.name,
+            data,
+            listener,
+            deadline,
+            hop,
+            telemetry,
+            last_seq: Cell::new(0),
+            _services: (data_service, event_service),
+        })
+    }
+
+    pub fn topic(&self) -> &'static str {
+        self.topic
+    }
+
+    /// The next queued sample, if any; records its hop latency.
+    pub fn receive(&self) -> Result<Option<Received<T>>, RuntimeError> {
+        let sample = self.data.receive().map_err(|e| RuntimeError::Receive {
+            topic: self.topic,
+            reason: reason(e),
+        })?;
+        let Some(sample) = sample else {
+            return Ok(None);
+        };
+        let received_ns = clock::monotonic_ns();
+        let header = *sample.user_header();
+        let mut t = self.telemetry.borrow_mut();
+        t.samples_in += 1;
+        t.record(self.hop, header.hop_ns(received_ns));
+        let last = self.last_seq.replace(header.seq);
+        if last != 0 && header.seq > last + 1 {
+            t.count("samples_lost", header.seq - last - 1);
+        }
+        Ok(Some(Received { sample, received_ns }))
+    }
+
+    /// Drain the queue and return only the newest sample (older ones are counted as skipped): for
+    /// consumers that must act on the latest data rather than fall behind.
+    pub fn receive_latest(&self) -> Result<Option<Received<T>>, RuntimeError> {
+        let mut newest = None;
+        while let Some(s) = self.receive()? {
+            if newest.replace(s).is_some() {
+                self.telemetry.borrow_mut().count("skipped_stale", 1);
+            }
+        }
+        Ok(newest)
+    }
+}
+
+/// Something the event loop can wait on: a subscriber's listener and its deadline.
+pub trait Input {
+    fn topic(&self) -> &'static str;
+    fn listener(&self) -> &Listener<ipc::Service>;
+    /// Longest silence tolerated before the loop reports a missed deadline.
+    fn deadline(&self) -> Option<Duration>;
+}
+
+impl<T: Message> Input for Subscriber<T> {
+    fn topic(&self) -> &'static str {
+        self.topic
+    }
+    fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+    fn deadline(&self) -> Option<Duration> {
+        self.deadline
+    }
+}

@@ -1,0 +1,246 @@
+//! Latency histograms and counters of one process, and their encoding into heartbeats and latency
+//! snapshots.
+//!
+//! Histograms are cumulative since the process started: a snapshot lost to a full buffer loses
+//! nothing, and a reader merges the newest snapshot of each (process, channel) pair. A restart shows
+//! as a new `started_ns`.
+
+use std::cell::RefCell;
+use std::rc::Rc;
+
+use hdrhistogram::Histogram;
+use hdrhistogram::serialization::{Deserializer, Serializer, V2DeflateSerializer};
+use shm_types::{FixedName, Heartbeat, LatencyKind, LatencySnapshot, Message, NamedCounter, ProcessState};
+
+/// Largest latency a histogram records, ns; larger values are clamped (and visible as the max).
+pub const HISTOGRAM_MAX_NS: u64 = 10_000_000_000;
+/// Significant figures of every histogram.
+pub const HISTOGRAM_SIGFIG: u8 = 3;
+
+/// A new histogram with the project's range and precision.
+pub fn new_histogram() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, HISTOGRAM_MAX_NS, HISTOGRAM_SIGFIG).expect("static histogram bounds are valid")
+}
+
+/// Handle of one histogram in a [`Telemetry`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HistogramId(usize);
+
+#[derive(Debug)]
+struct Channel {
+    kind: LatencyKind,
+    name: FixedName,
+    histogram: Histogram<u64>,
+}
+
+/// Counters and histograms of one process; shared by its ports (single-threaded, like the ports).
+#[derive(Debug)]
+pub struct Telemetry {
+    pub process: FixedName,
+    pub pid: u32,
+    pub started_ns: u64,
+    pub state: ProcessState,
+    pub samples_in: u64,
+    pub samples_out: u64,
+    pub rejected: u64,
+    pub deadline_misses: u64,
+    pub core_mask: u64,
+    /// Wake-up time of the cycle being processed (0 outside the event loop).
+    pub cycle_start_ns: u64,
+    channels: Vec<Channel>,
+    counters: Vec<NamedCounter>,
+    /// Snapshots that did not fit [`LatencySnapshot::CAPACITY`] (never expected; counted, not hidden).
+    pub oversize_snapshots: u64,
+}
+
+pub type SharedTelemetry = Rc<RefCell<Telemetry>>;
+
+impl Telemetry {
+    pub fn new(process: &str, started_ns: u64) -> Self {
+        Self {
+            process: FixedName::new(process),
+            pid: std::process::id(),
+            started_ns,
+            state: ProcessState::STARTING,
+            samples_in: 0,
+            samples_out: 0,
+            rejected: 0,
+            deadline_misses: 0,
+            core_mask: 0,
+            cycle_start_ns: 0,
+            channels: Vec::new(),
+            counters: Vec::new(),
+            oversize_snapshots: 0,
+        }
+    }
+
+    /// The histogram of (`kind`, `channel`), created on first use.
+    pub fn histogram(&mut self, kind: LatencyKind, channel: &str) -> HistogramId {
+        let name = FixedName::new(channel);
+        if let Some(i) = self.channels.iter().position(|c| c.kind == kind && c.name == name) {
+            return HistogramId(i);
+        }
+        self.channels.push(Channel {
+            kind,
+            name,
+            histogram: new_histogram(),
+        });
+        HistogramId(self.channels.len() - 1)
+    }
+
+    /// Record one latency, ns (0 and values beyond the range are clamped, never dropped).
+    pub fn record(&mut self, id: HistogramId, ns: u64) {
+        let h = &mut self.channels[id.0].histogram;
+        h.saturating_record(ns.clamp(1, HISTOGRAM_MAX_NS));
+    }
+
+    pub fn histogram_of(&self, id: HistogramId) -> &Histogram<u64> {
+        &self.channels[id.0].histogram
+    }
+
+    /// Add `by` to the named counter (created on first use; at most [`Heartbeat::MAX_COUNTERS`]).
+    pub fn count(&mut self, name: &str, by: u64) {
+        let key = FixedName::new(name);
+        if let Some(c) = self.counters.iter_mut().find(|c| c.name == key) {
+            c.value += by;
+        } else if self.counters.len() < Heartbeat::MAX_COUNTERS {
+            self.counters.push(NamedCounter { name: key, value: by });
+        }
+    }
+
+    pub fn counter(&self, name: &str) -> u64 {
+        let key = FixedName::new(name);
+        self.counters.iter().find(|c| c.name == key).map_or(0, |c| c.value)
+    }
+
+    /// Count a rejected input under its reason.
+    pub fn reject(&mut self, reason: &str) {
+        self.rejected += 1;
+        self.count(reason, 1);
+    }
+
+    pub fn heartbeat(&self) -> Heartbeat {
+        let mut hb = Heartbeat::zeroed();
+        hb.process = self.process;
+        hb.pid = self.pid;
+        hb.state = self.state;
+        hb.started_ns = self.started_ns;
+        hb.samples_in = self.samples_in;
+        hb.samples_out = self.samples_out;
+        hb.rejected = self.rejected;
+        hb.deadline_misses = self.deadline_misses;
+        hb.core_mask = self.core_mask;
+        for (slot, c) in hb.counters.iter_mut().zip(&self.counters) {
+            *slot = *c;
+        }
+        hb
+    }
+
+    /// Encode every histogram that has data into `out` (one snapshot each).
+    pub fn snapshots(&mut self, taken_ns: u64, mut out: impl FnMut(&LatencySnapshot)) {
+        let mut serializer = V2DeflateSerializer::new();
+        let mut buf = Vec::with_capacity(LatencySnapshot::CAPACITY);
+        let mut snapshot = LatencySnapshot::zeroed();
+        snapshot.process = self.process;
+        snapshot.pid = self.pid;
+        snapshot.started_ns = self.started_ns;
+        snapshot.taken_ns = taken_ns;
+        let mut oversize = 0;
+        for c in self.channels.iter().filter(|c| !c.histogram.is_empty()) {
+            buf.clear();
+            if serializer.serialize(&c.histogram, &mut buf).is_err() || buf.len() > LatencySnapshot::CAPACITY {
+                oversize += 1;
+                continue;
+            }
+            snapshot.channel = c.name;
+            snapshot.kind = c.kind;
+            snapshot.encoded_len = buf.len() as u32;
+            snapshot.encoded[..buf.len()].copy_from_slice(&buf);
+            snapshot.encoded[buf.len()..].fill(0);
+            out(&snapshot);
+        }
+        self.oversize_snapshots += oversize;
+    }
+}
+
+/// Why a latency snapshot could not be decoded.
+#[derive(Debug, thiserror::Error)]
+pub enum SnapshotError {
+    #[error("encoded length {0} exceeds the snapshot's capacity")]
+    Length(u32),
+    #[error("not a V2 histogram: {0:?}")]
+    Decode(hdrhistogram::serialization::DeserializeError),
+}
+
+/// The histogram carried by a snapshot.
+pub fn decode_snapshot(s: &LatencySnapshot) -> Result<Histogram<u64>, SnapshotError> {
+    let len = s.encoded_len as usize;
+    if len > LatencySnapshot::CAPACITY {
+        return Err(SnapshotError::Length(s.encoded_len));
+    }
+    Deserializer::new()
+        .deserialize(&mut &s.encoded[..len])
+        .map_err(SnapshotError::Decode)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn snapshot_round_trip_preserves_the_distribution() {
+        let mut t = Telemetry::new("estimator", 42);
+        let hop = t.histogram(LatencyKind::HOP, "sensors/gyro");
+        let proc_ = t.histogram(LatencyKind::PROCESSING, "estimator/attitude");
+        for i in 1..=10_000u64 {
+            t.record(hop, i * 1_000);
+        }
+        t.record(proc_, 5_000);
+        assert_eq!(t.histogram(LatencyKind::HOP, "sensors/gyro"), hop, "same channel, same histogram");
+        let mut snaps = Vec::new();
+        t.snapshots(7, |s| snaps.push(*s));
+        assert_eq!(snaps.len(), 2);
+        let s = &snaps[0];
+        assert_eq!((s.process.as_str(), s.channel.as_str(), s.kind), ("estimator", "sensors/gyro", LatencyKind::HOP));
+        assert_eq!((s.started_ns, s.taken_ns), (42, 7));
+        let h = decode_snapshot(s).unwrap();
+        let original = t.histogram_of(hop);
+        assert_eq!(h.len(), 10_000);
+        for q in [0.5, 0.99, 0.999, 1.0] {
+            assert_eq!(h.value_at_quantile(q), original.value_at_quantile(q));
+        }
+    }
+
+    #[test]
+    fn corrupted_snapshot_is_an_error_not_a_panic() {
+        let mut s = LatencySnapshot::zeroed();
+        s.encoded_len = 100;
+        s.encoded[..100].fill(0xAB);
+        assert!(decode_snapshot(&s).is_err());
+        s.encoded_len = u32::MAX;
+        assert!(matches!(decode_snapshot(&s), Err(SnapshotError::Length(_))));
+    }
+
+    #[test]
+    fn heartbeat_carries_counters_and_rejections() {
+        let mut t = Telemetry::new("perception", 1);
+        t.reject("no_edges");
+        t.reject("no_edges");
+        t.count("frames", 5);
+        let hb = t.heartbeat();
+        assert_eq!(hb.rejected, 2);
+        assert_eq!(hb.counters[0].name.as_str(), "no_edges");
+        assert_eq!(hb.counters[0].value, 2);
+        assert_eq!(hb.counters[1].value, 5);
+        assert!(hb.counters[2].name.is_empty());
+    }
+
+    #[test]
+    fn extreme_latencies_are_clamped_not_lost() {
+        let mut t = Telemetry::new("x", 0);
+        let h = t.histogram(LatencyKind::LOOP, "loop");
+        t.record(h, 0);
+        t.record(h, u64::MAX);
+        assert_eq!(t.histogram_of(h).len(), 2);
+    }
+}
