@@ -173,3 +173,24 @@ pub fn visit_all<V: TopicVisitor>(v: &mut V) -> Result<(), V::Error> {
     v.visit(&SIM_DEVICES)?;
     Ok(())
 }
+
+/// `stairctl bench ipc` payloads: the same hop, once through bare iceoryx2 and once through the
+/// runtime, for a small message and for a camera frame. Not part of the running system.
+pub mod bench {
+    use super::*;
+
+    const QOS: Qos = Qos {
+        max_publishers: 1,
+        max_subscribers: 2,
+        max_nodes: 4,
+        subscriber_buffer: 4,
+        history: 0,
+        max_loaned: 2,
+        max_borrowed: 2,
+    };
+
+    pub const SMALL_BARE: Topic<BenchSmall> = Topic::new("bench/small_bare", QOS);
+    pub const SMALL: Topic<BenchSmall> = Topic::new("bench/small", QOS);
+    pub const FRAME_BARE: Topic<CameraFrame> = Topic::new("bench/frame_bare", QOS);
+    pub const FRAME: Topic<CameraFrame> = Topic::new("bench/frame", QOS);
+}

@@ -47,6 +47,7 @@ pinned! {
     SimTruth => (104, 8, "stair.SimTruth.v1"),
     SimFault => (56, 8, "stair.SimFault.v1"),
     SimDevices => (160, 1, "stair.SimDevices.v1"),
+    BenchSmall => (64, 8, "stair.BenchSmall.v1"),
 }
 
 #[test]

@@ -38,3 +38,21 @@ pub fn iceoryx2_config(ipc: &IpcConfig) -> Result<Config, RuntimeError> {
 pub const DATA_EVENT: EventId = EventId::new(0);
 /// Event id iceoryx2 emits when a dead publisher's node is cleaned up.
 pub const PUBLISHER_DEAD_EVENT: EventId = EventId::new(1);
+
+/// Remove what iceoryx2 leaves in `/dev/shm` under `prefix` after every process of that prefix has
+/// exited (one version-tagged management segment per prefix stays by design). Only for a namespace
+/// that is finished: tests, benches, the end of a simulated climb. Returns the files removed.
+pub fn remove_prefix_leftovers(prefix: &str) -> std::io::Result<Vec<std::path::PathBuf>> {
+    let mut removed = Vec::new();
+    if !stair_config::ipc::prefix_is_valid(prefix) {
+        return Ok(removed);
+    }
+    for entry in std::fs::read_dir("/dev/shm")? {
+        let entry = entry?;
+        if entry.file_name().to_string_lossy().starts_with(prefix) {
+            std::fs::remove_file(entry.path())?;
+            removed.push(entry.path());
+        }
+    }
+    Ok(removed)
+}

@@ -25,4 +25,4 @@ pub use error::RuntimeError;
 pub use event_loop::{Exit, Flow, Wake};
 pub use port::{Input, Loan, Publisher, Received, Stamp, Subscriber};
 pub use runtime::{Runtime, RuntimeOptions};
-pub use telemetry::{HistogramId, Telemetry};
+pub use telemetry::{HistogramId, LatencySummary, Telemetry};

@@ -143,6 +143,11 @@ impl<T: Message> Publisher<T> {
         self.topic
     }
 
+    /// Subscribers currently connected to the topic (a publisher may wait for its first reader).
+    pub fn connected_subscribers(&self) -> usize {
+        self._services.0.dynamic_config().number_of_subscribers()
+    }
+
     /// Copy `value` into shared memory and publish it.
     pub fn send(&self, stamp: Stamp, value: &T) -> Result<(), RuntimeError>
     where

@@ -244,3 +244,68 @@ mod tests {
         assert_eq!(t.histogram_of(h).len(), 2);
     }
 }
+
+/// The percentiles every latency report shows, in microseconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LatencySummary {
+    pub count: u64,
+    pub p50_us: f64,
+    pub p99_us: f64,
+    pub p999_us: f64,
+    pub max_us: f64,
+}
+
+impl LatencySummary {
+    pub fn of(h: &Histogram<u64>) -> Self {
+        let us = |ns: u64| ns as f64 / 1_000.0;
+        Self {
+            count: h.len(),
+            p50_us: us(h.value_at_quantile(0.50)),
+            p99_us: us(h.value_at_quantile(0.99)),
+            p999_us: us(h.value_at_quantile(0.999)),
+            max_us: us(h.max()),
+        }
+    }
+}
+
+/// Hex of a V2-deflate serialised histogram, for passing histograms between processes as text.
+pub fn histogram_to_hex(h: &Histogram<u64>) -> String {
+    let mut buf = Vec::new();
+    V2DeflateSerializer::new()
+        .serialize(h, &mut buf)
+        .expect("serialising into a Vec cannot fail");
+    buf.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The inverse of [`histogram_to_hex`]; `None` for anything that is not such a histogram.
+pub fn histogram_from_hex(s: &str) -> Option<Histogram<u64>> {
+    if s.len() % 2 != 0 || !s.is_ascii() {
+        return None;
+    }
+    let bytes: Option<Vec<u8>> = (0..s.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).ok())
+        .collect();
+    Deserializer::new().deserialize(&mut &bytes?[..]).ok()
+}
+
+#[cfg(test)]
+mod summary_tests {
+    use super::*;
+
+    #[test]
+    fn hex_round_trip_and_summary() {
+        let mut h = new_histogram();
+        for v in [1_000u64, 2_000, 3_000, 1_000_000] {
+            h.record(v).unwrap();
+        }
+        let back = histogram_from_hex(&histogram_to_hex(&h)).unwrap();
+        assert_eq!(back, h);
+        let s = LatencySummary::of(&back);
+        assert_eq!(s.count, 4);
+        assert!((s.p50_us - 2.0).abs() < 0.01, "{s:?}");
+        assert!((s.max_us - 1000.0).abs() < 1.0, "{s:?}");
+        assert!(histogram_from_hex("zz").is_none());
+        assert!(histogram_from_hex("abc").is_none());
+    }
+}

@@ -45,4 +45,5 @@ plain_messages!(
     SimTruth,
     SimFault,
     SimDevices,
+    BenchSmall,
 );

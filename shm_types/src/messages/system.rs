@@ -157,3 +157,12 @@ pub struct LifecycleResponse {
     pub accepted: u8,
     pub _reserved: [u8; 6],
 }
+
+/// The small payload of `stairctl bench ipc`: 64 bytes, the size of a typical sensor sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("stair.BenchSmall.v1")]
+#[repr(C)]
+pub struct BenchSmall {
+    pub seq: u64,
+    pub data: [u64; 7],
+}

@@ -7,12 +7,17 @@ use clap::Subcommand;
 pub enum Command {
     /// Check that the configuration directory loads and validates.
     CheckConfig(check_config::Args),
+    /// Benchmarks that measure the project's code beside a peer implementation in the same run.
+    #[command(subcommand)]
+    Bench(bench::BenchTarget),
 }
 
 pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::CheckConfig(a) => check_config::run(a),
+        Command::Bench(t) => bench::run(t),
     }
 }
 
+mod bench;
 mod check_config;

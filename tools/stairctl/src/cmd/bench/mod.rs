@@ -1,0 +1,24 @@
+//! `stairctl bench ...`: measurements that compare the project's code with a peer implementation in
+//! the same run, so the machine's noise hits both alike.
+
+mod ipc;
+mod peer;
+mod report;
+
+use clap::Subcommand;
+
+#[derive(Debug, Subcommand)]
+pub enum BenchTarget {
+    /// One-way latency between two processes: bare iceoryx2 against the project's runtime.
+    Ipc(ipc::Args),
+    /// The receiving side of `bench ipc` (started by it; not for people).
+    #[command(hide = true)]
+    IpcPeer(peer::Args),
+}
+
+pub fn run(target: BenchTarget) -> anyhow::Result<()> {
+    match target {
+        BenchTarget::Ipc(a) => ipc::run(a),
+        BenchTarget::IpcPeer(a) => peer::run(a),
+    }
+}
