@@ -117,4 +117,3 @@ fn every_topic_is_visited_once_with_a_sane_qos() {
         "perception takes the newest frame"
     );
 }
-

@@ -1,1 +1,130 @@
-//! Helpers shared by the system tests.
+//! What the system tests share: an iceoryx2 namespace of their own per test, and child processes
+//! that are always stopped and cleaned up, whatever the test's outcome.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+use stair_config::ConfigDir;
+use stair_config::ipc::{IpcConfig, PREFIX_ENV};
+
+/// The project's configuration directory.
+pub fn config_dir() -> ConfigDir {
+    ConfigDir::at(Path::new(env!("CARGO_MANIFEST_DIR")).join("../config"))
+}
+
+/// A private iceoryx2 namespace (prefix) and the processes started in it.
+///
+/// Dropping it kills every child still running, reaps it, and removes the namespace's shared memory,
+/// so a failing test leaves nothing behind either.
+#[derive(Debug)]
+pub struct Namespace {
+    pub ipc: IpcConfig,
+    children: Vec<Child>,
+}
+
+impl Namespace {
+    pub fn new(tag: &str) -> Self {
+        static NEXT: AtomicU32 = AtomicU32::new(0);
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let mut ipc: IpcConfig = config_dir().load("ipc.toml").expect("config/ipc.toml loads");
+        ipc.prefix = format!("t{}{}{n}_", std::process::id(), tag);
+        Self {
+            ipc,
+            children: Vec::new(),
+        }
+    }
+
+    pub fn prefix(&self) -> &str {
+        &self.ipc.prefix
+    }
+
+    /// A command for a binary, set up to run in this namespace.
+    pub fn command(&self, exe: impl AsRef<Path>) -> Command {
+        let mut c = Command::new(exe.as_ref());
+        c.env(PREFIX_ENV, self.prefix())
+            .env("STAIR_CONFIG_DIR", config_dir().root())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        c
+    }
+
+    /// Start `cmd` as a child owned by the namespace; returns its index.
+    pub fn spawn(&mut self, mut cmd: Command) -> usize {
+        self.children.push(cmd.spawn().expect("child process starts"));
+        self.children.len() - 1
+    }
+
+    pub fn child(&mut self, i: usize) -> &mut Child {
+        &mut self.children[i]
+    }
+
+    pub fn pid(&self, i: usize) -> i32 {
+        self.children[i].id() as i32
+    }
+
+    /// Send `signal` to child `i`.
+    pub fn signal(&self, i: usize, signal: i32) {
+        // SAFETY: kill with our child's pid and a valid signal number.
+        unsafe { libc::kill(self.pid(i), signal) };
+    }
+
+    /// Wait for child `i` to exit, up to `timeout`; its stdout, stderr and exit code.
+    pub fn wait(&mut self, i: usize, timeout: Duration) -> Option<(String, String, Option<i32>)> {
+        let end = Instant::now() + timeout;
+        loop {
+            if let Some(status) = self.children[i].try_wait().expect("try_wait") {
+                let read = |r: Option<&mut dyn std::io::Read>| {
+                    let mut s = String::new();
+                    if let Some(r) = r {
+                        let _ = r.read_to_string(&mut s);
+                    }
+                    s
+                };
+                let c = &mut self.children[i];
+                let out = read(c.stdout.as_mut().map(|r| r as &mut dyn std::io::Read));
+                let err = read(c.stderr.as_mut().map(|r| r as &mut dyn std::io::Read));
+                return Some((out, err, status.code()));
+            }
+            if Instant::now() > end {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// The shared-memory files that exist under this namespace's prefix.
+    pub fn shm_files(&self) -> Vec<PathBuf> {
+        std::fs::read_dir("/dev/shm")
+            .map(|d| {
+                d.filter_map(Result::ok)
+                    .filter(|e| e.file_name().to_string_lossy().starts_with(self.prefix()))
+                    .map(|e| e.path())
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+}
+
+impl Drop for Namespace {
+    fn drop(&mut self) {
+        for c in &mut self.children {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        let _ = stair_runtime::iceoryx::remove_prefix_leftovers(&self.ipc.prefix);
+    }
+}
+
+/// Poll `cond` every few milliseconds until it holds or `timeout` passes.
+pub fn eventually(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let end = Instant::now() + timeout;
+    while Instant::now() < end {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    cond()
+}

@@ -3,7 +3,10 @@
 /// Nanoseconds since an arbitrary point fixed at boot; never goes backwards and is shared by every
 /// process on the machine, so one process can subtract another's timestamp.
 pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
     // SAFETY: clock_gettime writes a timespec through a valid pointer; CLOCK_MONOTONIC always exists
     // on Linux, so it cannot fail.
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };

@@ -31,17 +31,19 @@ pub enum RuntimeError {
 /// Formats an iceoryx2 error with its variant name, which is the most specific text iceoryx2 gives.
 pub(crate) fn reason(e: impl core::fmt::Debug) -> String {
     let text = format!("{e:?}");
-    match text.as_str() {
-        "IncompatibleTypes" => "the existing service carries a different message type".into(),
-        "ExceedsMaxNumberOfPublishers" | "ExceedsMaxSupportedPublishers" => {
-            format!("{text}: the service allows no further publisher (another process already publishes)")
-        }
-        "ExceedsMaxNumberOfSubscribers" | "ExceedsMaxSupportedSubscribers" => {
-            format!("{text}: the service allows no further subscriber")
-        }
-        t if t.starts_with("DoesNotSupportRequested") => {
-            format!("{text}: the existing service was created with smaller limits than this process needs")
-        }
-        _ => text,
-    }
+    let explain = if text.contains("IncompatibleTypes") {
+        "the existing service carries a different message type"
+    } else if text.contains("ExceedsMaxNumberOfPublishers") || text.contains("ExceedsMaxSupportedPublishers")
+    {
+        "the service allows no further publisher (another process already publishes)"
+    } else if text.contains("ExceedsMaxNumberOfSubscribers")
+        || text.contains("ExceedsMaxSupportedSubscribers")
+    {
+        "the service allows no further subscriber"
+    } else if text.contains("DoesNotSupportRequested") {
+        "the existing service was created with smaller limits than this process needs"
+    } else {
+        return text;
+    };
+    format!("{explain} ({text})")
 }

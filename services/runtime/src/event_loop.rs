@@ -62,7 +62,11 @@ impl Runtime {
         }
         let mut timer_guards = Vec::with_capacity(timers.len());
         for t in timers {
-            timer_guards.push(waitset.attach_interval(*t).map_err(|e| ws_err(format!("timer: {e:?}")))?);
+            timer_guards.push(
+                waitset
+                    .attach_interval(*t)
+                    .map_err(|e| ws_err(format!("timer: {e:?}")))?,
+            );
         }
         let heartbeat = waitset
             .attach_interval(self.options.heartbeat_period)
@@ -70,6 +74,17 @@ impl Runtime {
         let latency = waitset
             .attach_interval(self.options.latency_period)
             .map_err(|e| ws_err(format!("latency timer: {e:?}")))?;
+
+        // Samples may already be queued (history, or sent before this process's listener existed and
+        // so never notified): offer every input once before sleeping.
+        for i in 0..inputs.len() {
+            self.telemetry.borrow_mut().cycle_start_ns = clock::monotonic_ns();
+            let flow = handler(Wake::Data(i));
+            self.telemetry.borrow_mut().cycle_start_ns = 0;
+            if flow? == Flow::Stop {
+                return Ok(Exit::Stopped);
+            }
+        }
 
         let mut failure: Option<anyhow::Error> = None;
         let mut stopped = false;

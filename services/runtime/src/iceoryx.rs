@@ -8,8 +8,15 @@ use stair_config::ipc::IpcConfig;
 
 use crate::RuntimeError;
 
+/// iceoryx2 logs to stderr on its own; keep it to errors unless `IOX2_LOG_LEVEL` asks for more (it
+/// otherwise warns on every start that no `iceoryx2.toml` was found, which is by design here).
+pub fn quiet_logging() {
+    set_log_level_from_env_or(LogLevel::Error);
+}
+
 /// iceoryx2's [`Config`] with the project's prefix (or `$STAIR_IPC_PREFIX`), root path and timeouts.
 pub fn iceoryx2_config(ipc: &IpcConfig) -> Result<Config, RuntimeError> {
+    quiet_logging();
     let prefix = ipc.effective_prefix();
     if !stair_config::ipc::prefix_is_valid(&prefix) {
         return Err(RuntimeError::IpcSetting {

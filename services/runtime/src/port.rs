@@ -73,7 +73,10 @@ pub struct Publisher<T: Message> {
 
 impl<T: Message> core::fmt::Debug for Publisher<T> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.debug_struct("Publisher").field("topic", &self.topic).field("seq", &self.seq.get()).finish()
+        f.debug_struct("Publisher")
+            .field("topic", &self.topic)
+            .field("seq", &self.seq.get())
+            .finish()
     }
 }
 
@@ -126,7 +129,9 @@ impl<T: Message> Publisher<T> {
             .notifier_builder()
             .create()
             .map_err(|e| fail("notifier", reason(e)))?;
-        let processing = telemetry.borrow_mut().histogram(LatencyKind::PROCESSING, topic.name);
+        let processing = telemetry
+            .borrow_mut()
+            .histogram(LatencyKind::PROCESSING, topic.name);
         Ok(Self {
             topic: topic.name,
             data,
@@ -146,6 +151,16 @@ impl<T: Message> Publisher<T> {
     /// Subscribers currently connected to the topic (a publisher may wait for its first reader).
     pub fn connected_subscribers(&self) -> usize {
         self._services.0.dynamic_config().number_of_subscribers()
+    }
+
+    /// Deliver history to subscribers that connected since the last send (a publisher that sends
+    /// rarely calls this periodically, so a late reader of a state topic gets the value at once).
+    pub fn update_connections(&self) -> Result<(), RuntimeError> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        self.data.update_connections().map_err(|e| RuntimeError::Send {
+            topic: self.topic,
+            reason: reason(e),
+        })
     }
 
     /// Copy `value` into shared memory and publish it.

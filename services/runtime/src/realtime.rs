@@ -17,7 +17,10 @@ pub struct RealtimeReport {
 
 impl RealtimeReport {
     pub fn core_mask(&self) -> u64 {
-        self.pinned_cores.iter().filter(|&&c| c < 64).fold(0, |m, &c| m | (1 << c))
+        self.pinned_cores
+            .iter()
+            .filter(|&&c| c < 64)
+            .fold(0, |m, &c| m | (1 << c))
     }
 }
 
@@ -74,9 +77,10 @@ fn pin(cores: &[usize], report: &mut RealtimeReport) {
     if ok {
         report.pinned_cores = usable;
     } else {
-        report
-            .warnings
-            .push(format!("sched_setaffinity({usable:?}) refused: {}", std::io::Error::last_os_error()));
+        report.warnings.push(format!(
+            "sched_setaffinity({usable:?}) refused: {}",
+            std::io::Error::last_os_error()
+        ));
     }
 }
 

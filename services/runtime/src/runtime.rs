@@ -67,7 +67,10 @@ pub struct Runtime {
 
 impl core::fmt::Debug for Runtime {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.debug_struct("Runtime").field("name", &self.name).field("options", &self.options).finish()
+        f.debug_struct("Runtime")
+            .field("name", &self.name)
+            .field("options", &self.options)
+            .finish()
     }
 }
 

@@ -19,7 +19,8 @@ pub const HISTOGRAM_SIGFIG: u8 = 3;
 
 /// A new histogram with the project's range and precision.
 pub fn new_histogram() -> Histogram<u64> {
-    Histogram::new_with_bounds(1, HISTOGRAM_MAX_NS, HISTOGRAM_SIGFIG).expect("static histogram bounds are valid")
+    Histogram::new_with_bounds(1, HISTOGRAM_MAX_NS, HISTOGRAM_SIGFIG)
+        .expect("static histogram bounds are valid")
 }
 
 /// Handle of one histogram in a [`Telemetry`].
@@ -77,7 +78,11 @@ impl Telemetry {
     /// The histogram of (`kind`, `channel`), created on first use.
     pub fn histogram(&mut self, kind: LatencyKind, channel: &str) -> HistogramId {
         let name = FixedName::new(channel);
-        if let Some(i) = self.channels.iter().position(|c| c.kind == kind && c.name == name) {
+        if let Some(i) = self
+            .channels
+            .iter()
+            .position(|c| c.kind == kind && c.name == name)
+        {
             return HistogramId(i);
         }
         self.channels.push(Channel {
@@ -110,7 +115,10 @@ impl Telemetry {
 
     pub fn counter(&self, name: &str) -> u64 {
         let key = FixedName::new(name);
-        self.counters.iter().find(|c| c.name == key).map_or(0, |c| c.value)
+        self.counters
+            .iter()
+            .find(|c| c.name == key)
+            .map_or(0, |c| c.value)
     }
 
     /// Count a rejected input under its reason.
@@ -148,7 +156,8 @@ impl Telemetry {
         let mut oversize = 0;
         for c in self.channels.iter().filter(|c| !c.histogram.is_empty()) {
             buf.clear();
-            if serializer.serialize(&c.histogram, &mut buf).is_err() || buf.len() > LatencySnapshot::CAPACITY {
+            if serializer.serialize(&c.histogram, &mut buf).is_err() || buf.len() > LatencySnapshot::CAPACITY
+            {
                 oversize += 1;
                 continue;
             }
@@ -196,12 +205,19 @@ mod tests {
             t.record(hop, i * 1_000);
         }
         t.record(proc_, 5_000);
-        assert_eq!(t.histogram(LatencyKind::HOP, "sensors/gyro"), hop, "same channel, same histogram");
+        assert_eq!(
+            t.histogram(LatencyKind::HOP, "sensors/gyro"),
+            hop,
+            "same channel, same histogram"
+        );
         let mut snaps = Vec::new();
         t.snapshots(7, |s| snaps.push(*s));
         assert_eq!(snaps.len(), 2);
         let s = &snaps[0];
-        assert_eq!((s.process.as_str(), s.channel.as_str(), s.kind), ("estimator", "sensors/gyro", LatencyKind::HOP));
+        assert_eq!(
+            (s.process.as_str(), s.channel.as_str(), s.kind),
+            ("estimator", "sensors/gyro", LatencyKind::HOP)
+        );
         assert_eq!((s.started_ns, s.taken_ns), (42, 7));
         let h = decode_snapshot(s).unwrap();
         let original = t.histogram_of(hop);
@@ -279,7 +295,7 @@ pub fn histogram_to_hex(h: &Histogram<u64>) -> String {
 
 /// The inverse of [`histogram_to_hex`]; `None` for anything that is not such a histogram.
 pub fn histogram_from_hex(s: &str) -> Option<Histogram<u64>> {
-    if s.len() % 2 != 0 || !s.is_ascii() {
+    if !s.len().is_multiple_of(2) || !s.is_ascii() {
         return None;
     }
     let bytes: Option<Vec<u8>> = (0..s.len())

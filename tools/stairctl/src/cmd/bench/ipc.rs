@@ -88,8 +88,14 @@ struct BareSender<T: Message> {
 impl<T: Message> BareSender<T> {
     fn new(node: &Node<ipc::Service>, topic: &Topic<T>) -> anyhow::Result<Self> {
         let (data, event) = bare_services(node, topic)?;
-        let publisher = data.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        let notifier = event.notifier_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let publisher = data
+            .publisher_builder()
+            .create()
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let notifier = event
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
         Ok(Self {
             data,
             publisher,
@@ -104,11 +110,18 @@ impl<T: Message> BareSender<T> {
 
     /// Fill the payload with `fill`, stamp, send, notify.
     fn send(&self, fill: u8) -> anyhow::Result<()> {
-        let mut sample = self.publisher.loan_uninit().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
         // SAFETY: every byte of the payload is written; the types are plain numbers, valid for any
         // byte pattern (the `Message` contract covers zero; a uniform fill is as valid).
         let mut sample = unsafe {
-            core::ptr::write_bytes(sample.payload_mut().as_mut_ptr().cast::<u8>(), fill, size_of::<T>());
+            core::ptr::write_bytes(
+                sample.payload_mut().as_mut_ptr().cast::<u8>(),
+                fill,
+                size_of::<T>(),
+            );
             sample.assume_init()
         };
         *sample.user_header_mut() = clock::monotonic_ns();
@@ -146,7 +159,11 @@ impl Peer {
         // SAFETY: kill with a child's pid and a valid signal number.
         unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
         let mut out = String::new();
-        self.child.stdout.take().expect("piped").read_to_string(&mut out)?;
+        self.child
+            .stdout
+            .take()
+            .expect("piped")
+            .read_to_string(&mut out)?;
         let status = self.child.wait()?;
         if !status.success() {
             bail!("the {:?} peer failed: {status}", self.path);
@@ -169,7 +186,10 @@ impl Drop for Peer {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::ensure!(args.rounds > 0 && args.count >= args.rounds, "--count must be at least --rounds");
+    anyhow::ensure!(
+        args.rounds > 0 && args.count >= args.rounds,
+        "--count must be at least --rounds"
+    );
     let dir = ConfigDir::discover(args.config.as_deref())?;
     let mut ipc: IpcConfig = dir.load("ipc.toml")?;
     // A namespace of its own: the bench never meets a running set.
@@ -197,7 +217,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         || rt_small.connected_subscribers() == 0
         || rt_frame.connected_subscribers() == 0
     {
-        anyhow::ensure!(Instant::now() < deadline, "the bench peers did not connect within 10 s");
+        anyhow::ensure!(
+            Instant::now() < deadline,
+            "the bench peers did not connect within 10 s"
+        );
         std::thread::sleep(Duration::from_millis(5));
     }
 

@@ -61,9 +61,15 @@ fn bare(ipc: &IpcConfig) -> anyhow::Result<(Histogram, Histogram)> {
         .map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let (small_sub, small_listener) = bare_ports(&node, &bench::SMALL_BARE)?;
     let (frame_sub, frame_listener) = bare_ports(&node, &bench::FRAME_BARE)?;
-    let waitset = WaitSetBuilder::new().create::<ipc::Service>().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let small_guard = waitset.attach_notification(&small_listener).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let frame_guard = waitset.attach_notification(&frame_listener).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let small_guard = waitset
+        .attach_notification(&small_listener)
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let frame_guard = waitset
+        .attach_notification(&frame_listener)
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let (mut hs, mut hf) = (new_histogram(), new_histogram());
     waitset
         .wait_and_process(|id| {
@@ -99,7 +105,10 @@ fn bare_ports<T: Message>(
         .buffer_size(topic.qos.subscriber_buffer)
         .create()
         .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let listener = event.listener_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let listener = event
+        .listener_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
     // The ports keep the services alive; the factories may go.
     Ok((sub, listener))
 }
