@@ -85,6 +85,9 @@ impl Runtime {
 
     /// Create the node, apply the realtime settings and open the system topics.
     pub fn start(name: &str, ipc: &IpcConfig, options: RuntimeOptions) -> Result<Self, RuntimeError> {
+        // iceoryx2 installs its SIGINT/SIGTERM capture lazily, on the first wait; install it now so a
+        // signal that arrives before the event loop starts ends the process cleanly, not abruptly.
+        let _ = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
         let realtime = realtime::apply(name, &options.cores, options.priority, options.lock_memory);
         let config = crate::iceoryx::iceoryx2_config(ipc)?;
         let node_err = |e: String| RuntimeError::Node {
