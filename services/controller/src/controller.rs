@@ -140,8 +140,11 @@ impl Controller {
             Err(why) => return self.refuse(why),
         };
         self.last_time_s = Some(t);
+        // The wall observation is up to wall_max_age_s old: move it by the distance driven since.
+        let driven_speed = self.last_good.map_or(0.0, |c| c.forward_speed_m_s.max(0.0));
         let wall_ahead_m = inputs.wall_ahead.and_then(|w| {
             check_wall(&w, self.laser_max_range_m, self.wall_max_age_s)
+                .map(|d| (d - driven_speed * w.age_s).max(0.0))
                 .map_err(|why| self.counts.record(why))
                 .ok()
         });

@@ -23,7 +23,8 @@ pub struct Attitude {
 /// The wall ahead at the top of the flight, as the laser sees it (a segment perpendicular to travel).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WallAhead {
-    /// Distance from the laser to the wall along the direction of travel, m.
+    /// Distance from the laser to the wall along the direction of travel, m (the controller moves it
+    /// by its own commanded forward speed times `age_s`).
     pub distance_m: f64,
     pub age_s: f64,
 }
