@@ -1,4 +1,4 @@
-//! The previous algorithm (the paper's reference [3]), kept so Table 1 can be reproduced side by side.
+//! The previous algorithm (the paper's reference \[3\]), kept so Table 1 can be reproduced side by side.
 //!
 //! It ran on vision alone at about 4 Hz: the heading and the centre position both came from the stair
 //! edges in one camera frame, 0.25 s apart. A kinematic proportional law turned the heading error into

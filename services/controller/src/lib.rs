@@ -3,7 +3,7 @@
 //! hold at the control rate, augmented with an integrator and its poles placed by Ackermann's formula
 //! at start-up), a centering controller with hysteresis on ln(d_L/d_R) that sets the heading
 //! reference, and the climb sequence (approach, mount, climb, arms flat, top, stop), plus a slow-down
-//! before the landing. The paper's previous algorithm (its reference [3]) is selectable beside it.
+//! before the landing. The paper's previous algorithm (its reference \[3\]) is selectable beside it.
 //!
 //! A plain deterministic library: no clock, no I/O. Build a [`Controller`] from the robot model
 //! (`config/robot.toml`) and [`ControllerParams`] (`config/controller.toml`), then call

@@ -11,7 +11,7 @@ use stair_config::{Validate, Validator};
 
 /// Which heading and centering law runs while climbing.
 ///
-/// Both exist side by side so the paper's Table 1 (previous algorithm [3] against the new one) can be
+/// Both exist side by side so the paper's Table 1 (previous algorithm \[3\] against the new one) can be
 /// reproduced in the simulator with everything else identical.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -19,7 +19,7 @@ pub enum Algorithm {
     /// The paper's section 6: model-based heading control with integral action and pole placement at
     /// the control rate, on the fused attitude estimate, plus centering with hysteresis.
     ModelBased,
-    /// The paper's reference [3]: vision only at about 4 Hz, a kinematic proportional heading law, and a
+    /// The paper's reference \[3\]: vision only at about 4 Hz, a kinematic proportional heading law, and a
     /// centre rule that modifies the heading reference continuously.
     Baseline,
 }
@@ -116,7 +116,7 @@ pub struct SequencerParams {
     pub climb_timeout_s: f64,
 }
 
-/// The previous algorithm of the paper's reference [3].
+/// The previous algorithm of the paper's reference \[3\].
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BaselineParams {
