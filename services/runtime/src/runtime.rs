@@ -22,6 +22,9 @@ pub struct RuntimeOptions {
     pub lock_memory: bool,
     pub heartbeat_period: Duration,
     pub latency_period: Duration,
+    /// Publish heartbeats and latency snapshots. Off only for observers (the operator's tools), which
+    /// must not show up as processes of the set.
+    pub publish_telemetry: bool,
 }
 
 impl Default for RuntimeOptions {
@@ -33,6 +36,7 @@ impl Default for RuntimeOptions {
             lock_memory: false,
             heartbeat_period: Duration::from_millis(50),
             latency_period: Duration::from_secs(1),
+            publish_telemetry: true,
         }
     }
 }
@@ -48,6 +52,7 @@ impl RuntimeOptions {
             lock_memory: spec.is_some() && set.runtime.lock_memory,
             heartbeat_period: Duration::from_millis(set.runtime.heartbeat_period_ms),
             latency_period: Duration::from_millis(set.runtime.latency_snapshot_period_ms),
+            publish_telemetry: true,
         }
     }
 }
@@ -56,8 +61,8 @@ impl RuntimeOptions {
 pub struct Runtime {
     name: String,
     // Field order is drop order: ports before the node that owns them.
-    pub(crate) heartbeat: Publisher<Heartbeat>,
-    pub(crate) latency: Publisher<LatencySnapshot>,
+    heartbeat: Option<Publisher<Heartbeat>>,
+    latency: Option<Publisher<LatencySnapshot>>,
     pub(crate) telemetry: SharedTelemetry,
     pub(crate) options: RuntimeOptions,
     realtime: RealtimeReport,
@@ -103,8 +108,24 @@ impl Runtime {
         let mut t = Telemetry::new(name, clock::monotonic_ns());
         t.core_mask = realtime.core_mask();
         let telemetry = Rc::new(RefCell::new(t));
-        let heartbeat = Publisher::create(&node, &topics::HEARTBEAT, name, telemetry.clone())?;
-        let latency = Publisher::create(&node, &topics::LATENCY, name, telemetry.clone())?;
+        let (heartbeat, latency) = if options.publish_telemetry {
+            (
+                Some(Publisher::create(
+                    &node,
+                    &topics::HEARTBEAT,
+                    name,
+                    telemetry.clone(),
+                )?),
+                Some(Publisher::create(
+                    &node,
+                    &topics::LATENCY,
+                    name,
+                    telemetry.clone(),
+                )?),
+            )
+        } else {
+            (None, None)
+        };
         Ok(Self {
             name: name.to_string(),
             heartbeat,
@@ -164,20 +185,35 @@ impl Runtime {
         self.telemetry.borrow().state
     }
 
+    /// Start an observer: a node with subscribers for the operator's tools, publishing nothing of its
+    /// own, so it never appears among the set's processes.
+    pub fn observer(name: &str, ipc: &IpcConfig) -> Result<Self, RuntimeError> {
+        Self::start(
+            name,
+            ipc,
+            RuntimeOptions {
+                publish_telemetry: false,
+                ..RuntimeOptions::default()
+            },
+        )
+    }
+
     /// Publish a heartbeat now (the event loop does so periodically).
     pub fn publish_heartbeat(&self) -> Result<(), RuntimeError> {
+        let Some(p) = &self.heartbeat else { return Ok(()) };
         let hb = self.telemetry.borrow().heartbeat();
         let now = clock::monotonic_ns();
-        self.send_untimed(&self.heartbeat, &hb, now)
+        self.send_untimed(p, &hb, now)
     }
 
     /// Publish one latency snapshot per histogram now (the event loop does so periodically).
     pub fn publish_latency(&self) -> Result<(), RuntimeError> {
+        let Some(p) = &self.latency else { return Ok(()) };
         let now = clock::monotonic_ns();
         let mut snaps = Vec::new();
         self.telemetry.borrow_mut().snapshots(now, |s| snaps.push(*s));
         for s in &snaps {
-            self.send_untimed(&self.latency, s, now)?;
+            self.send_untimed(p, s, now)?;
         }
         Ok(())
     }

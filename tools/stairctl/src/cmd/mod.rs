@@ -10,14 +10,23 @@ pub enum Command {
     /// Benchmarks that measure the project's code beside a peer implementation in the same run.
     #[command(subcommand)]
     Bench(bench::BenchTarget),
+    /// Every process of the running set: state, cores, heartbeat age, rates, counters.
+    Status(status::Args),
+    /// Latency histograms of the running set, merged from the live snapshots.
+    Latency(latency::Args),
 }
 
 pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::CheckConfig(a) => check_config::run(a),
         Command::Bench(t) => bench::run(t),
+        Command::Status(a) => status::run(a),
+        Command::Latency(a) => latency::run(a),
     }
 }
 
 mod bench;
 mod check_config;
+mod latency;
+mod observe;
+mod status;
