@@ -54,12 +54,33 @@ pub enum CanError {
 /// and from socketcan's or the virtual bus's frame type without this crate depending on either.
 ///
 /// Fields are public for that conversion; every decoder re-checks `id <= 0x7FF` and `len <= 8`, so
-/// a frame built by hand with bad fields is rejected, never misread.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+/// a frame built by hand with bad fields is rejected, never misread. Equality ignores the bytes
+/// beyond `len` (they are not on the wire).
+#[derive(Debug, Clone, Copy, Default)]
 pub struct CanFrame {
     pub id: u16,
     pub len: u8,
     pub data: [u8; 8],
+}
+
+impl CanFrame {
+    fn wire_data(&self) -> &[u8] {
+        &self.data[..usize::from(self.len.min(8))]
+    }
+}
+
+impl PartialEq for CanFrame {
+    fn eq(&self, other: &Self) -> bool {
+        self.id == other.id && self.len == other.len && self.wire_data() == other.wire_data()
+    }
+}
+
+impl Eq for CanFrame {}
+
+impl std::hash::Hash for CanFrame {
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        (self.id, self.len, self.wire_data()).hash(state);
+    }
 }
 
 impl CanFrame {
