@@ -126,7 +126,7 @@ mod tests {
         let s = stairs();
         assert_eq!(s.nosings_between(-1.0, -0.1), 0..0);
         assert_eq!(s.nosings_between(-0.1, 0.35), 0..2);
-        assert_eq!(s.nosings_between(0.31, 0.59), 1..1);
+        assert!(s.nosings_between(0.31, 0.59).is_empty());
         assert_eq!(s.nosings_between(3.5, 9.0), 12..13);
         assert!((s.flight_length() - (3.6f64).hypot(1.95)).abs() < 1e-12);
     }

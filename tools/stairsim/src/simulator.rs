@@ -115,6 +115,11 @@ impl Simulator {
         &self.vehicle
     }
 
+    /// Mutable access to the plant, for tests that set up a state directly and for fault injection.
+    pub fn vehicle_mut(&mut self) -> &mut Vehicle {
+        &mut self.vehicle
+    }
+
     pub fn staircase(&self) -> &Staircase {
         self.vehicle.staircase()
     }

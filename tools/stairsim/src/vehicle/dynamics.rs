@@ -30,7 +30,7 @@ use super::disturbance::Disturbances;
 use super::drives::TrackDrive;
 use super::model::VehicleModel;
 use super::slip::{ContactState, Traction};
-use super::support::{BarPose, rest_pose, riser_penetration};
+use super::support::{BarPose, rest_pose, riser_contact};
 use crate::geometry::Staircase;
 use crate::scenario::Scenario;
 
@@ -99,6 +99,7 @@ pub struct Vehicle {
     rng: ChaCha8Rng,
     pub wall_counters: [ContactCounter; 3],
     front_step: [i64; 2],
+    last_riser_depth: [f64; 2],
     t: f64,
 }
 
@@ -144,6 +145,7 @@ impl Vehicle {
             rng,
             wall_counters: [ContactCounter::default(); 3],
             front_step: [0; 2],
+            last_riser_depth: [0.0; 2],
             t: 0.0,
         };
         v.settle();
@@ -180,8 +182,32 @@ impl Vehicle {
 
     /// Rest poses of both tracks -> target slope, height and roll of the body (bumps included).
     fn support_targets(&mut self) -> (f64, f64, f64) {
-        let (theta, arm) = (self.state.theta, self.state.arm);
-        let bars = [0, 1].map(|i| rest_pose(&self.stairs, &self.model.bar, self.track_x(i), theta, arm));
+        let s = &self.state;
+        let (theta, arm) = (s.theta, s.arm);
+        let blocked = [0, 1].map(|i| {
+            let m = &self.model;
+            riser_contact(
+                &self.stairs,
+                &m.bar,
+                self.track_x(i),
+                s.z,
+                s.slope,
+                theta,
+                arm,
+                m.front_climb_height,
+            )
+        });
+        let bars = [0, 1].map(|i| {
+            rest_pose(
+                &self.stairs,
+                &self.model.bar,
+                self.track_x(i),
+                theta,
+                arm,
+                blocked[i].1,
+            )
+        });
+        self.state.riser_depth = [blocked[0].0, blocked[1].0];
         self.state.bars = bars;
         let b = self.model.track_separation;
         let slope = 0.5 * (bars[0].slope + bars[1].slope);
@@ -278,25 +304,16 @@ impl Vehicle {
         };
         let wp = &self.scenario.wall;
         let (mut ext, touch) = wall_forces(wp, &self.stairs, &planar, &m.footprint(s.arm));
-        let mut riser_depth = [0.0; 2];
+        let riser_depth = self.state.riser_depth;
         for i in 0..2 {
-            let depth = riser_penetration(
-                &self.stairs,
-                &m.bar,
-                self.track_x(i),
-                s.z,
-                s.slope,
-                s.theta,
-                s.arm,
-                m.front_climb_height,
-            );
-            riser_depth[i] = depth;
+            let depth = riser_depth[i];
             if depth > 0.0 {
-                let rate = (depth - s.riser_depth[i]) / dt;
+                let rate = (depth - self.last_riser_depth[i]) / dt;
                 let push = (wp.stiffness_n_m * depth + wp.damping_n_s_m * rate).max(0.0);
                 ext.add(planar.force_at(m.bar.front, SIDE[i] * half_b, -push, 0.0));
             }
         }
+        self.last_riser_depth = riser_depth;
 
         // Resistances (friction circle: sliding along the flight frees the tracks sideways).
         let mu_n = m.lateral_resistance_coeff * normal;
@@ -318,7 +335,6 @@ impl Vehicle {
         st.drives = drives;
         st.track_speed = track_speed;
         st.track_force = force;
-        st.riser_depth = riser_depth;
         st.touch = touch;
         st.v += (fx / m.mass + s.omega * s.v_lat) * dt;
         st.v_lat += (fy / m.mass - s.omega * s.v) * dt;

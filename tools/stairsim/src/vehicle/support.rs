@@ -53,9 +53,28 @@ struct Eval<'a> {
     x_o: f64,
     fore: f64,
     arm_angle: f64,
+    /// First nosing the track is pressing against from the front: it and everything beyond are
+    /// out of reach (the track is in front of that riser, not on it).
+    blocked: Option<usize>,
 }
 
 impl Eval<'_> {
+    fn surface(&self, x: f64) -> f64 {
+        match self.blocked {
+            Some(i) if x >= self.stairs.nosings[i].0 => {
+                self.stairs.surface_z(self.stairs.nosings[i].0 - 1e-9)
+            }
+            _ => self.stairs.surface_z(x),
+        }
+    }
+
+    fn reachable(&self, range: std::ops::Range<usize>) -> std::ops::Range<usize> {
+        match self.blocked {
+            Some(b) => range.start.min(b)..range.end.min(b),
+            None => range,
+        }
+    }
+
     /// (height of O on the track line, CG height) for slope `beta`.
     fn at(&self, beta: f64) -> (f64, f64) {
         let (s, c) = beta.sin_cos();
@@ -63,9 +82,9 @@ impl Eval<'_> {
         let xr = self.x_o + self.g.rear * self.fore * c;
         let xp = self.x_o + self.g.front * self.fore * c;
         let st = self.stairs;
-        let mut req = st.surface_z(xr) - (xr - self.x_o) * t;
-        req = req.max(st.surface_z(xp) - (xp - self.x_o) * t);
-        for i in st.nosings_between(xr, xp) {
+        let mut req = self.surface(xr) - (xr - self.x_o) * t;
+        req = req.max(self.surface(xp) - (xp - self.x_o) * t);
+        for i in self.reachable(st.nosings_between(xr, xp)) {
             let (nx, nz) = st.nosings[i];
             req = req.max(nz - (nx - self.x_o) * t);
         }
@@ -75,8 +94,8 @@ impl Eval<'_> {
             let tg = gs / gc;
             let xt = xp + self.g.arm_length * self.fore * gc;
             let base = (xp - self.x_o) * t;
-            req = req.max(st.surface_z(xt) - base - (xt - xp) * tg);
-            for i in st.nosings_between(xp, xt) {
+            req = req.max(self.surface(xt) - base - (xt - xp) * tg);
+            for i in self.reachable(st.nosings_between(xp, xt)) {
                 let (nx, nz) = st.nosings[i];
                 req = req.max(nz - base - (nx - xp) * tg);
             }
@@ -122,14 +141,23 @@ impl Eval<'_> {
     }
 }
 
-/// Rest pose of one track whose station of O is at horizontal `x_o`, heading `theta` (in-plane).
-pub fn rest_pose(stairs: &Staircase, g: &BarGeometry, x_o: f64, theta: f64, arm_angle: f64) -> BarPose {
+/// Rest pose of one track whose station of O is at horizontal `x_o`, heading `theta` (in-plane),
+/// with nosings from `blocked` on out of reach (see [`riser_contact`]).
+pub fn rest_pose(
+    stairs: &Staircase,
+    g: &BarGeometry,
+    x_o: f64,
+    theta: f64,
+    arm_angle: f64,
+    blocked: Option<usize>,
+) -> BarPose {
     let e = Eval {
         stairs,
         g,
         x_o,
         fore: theta.cos().abs().max(0.05),
         arm_angle,
+        blocked,
     };
     let step = (SCAN_MAX - SCAN_MIN) / (SCAN_STEPS - 1) as f64;
     let mut best = (SCAN_MIN, f64::INFINITY);
@@ -175,14 +203,15 @@ pub fn rest_pose(stairs: &Staircase, g: &BarGeometry, x_o: f64, theta: f64, arm_
     }
 }
 
-/// How far the front of a track has pushed into a riser it cannot mount, metres (0 when free).
+/// How far the front of a track has pushed into a riser it cannot mount (metres, 0 when free), and
+/// the first such riser's nosing index.
 ///
 /// The outline (track line and arm line, from the current body pose) is checked at each riser it
 /// spans: if it meets the riser more than `climb_height` below the nosing, the track is pressing
 /// against the riser face, not riding over its edge. The depth is how far beyond the riser the low
 /// part of the outline reaches.
 #[allow(clippy::too_many_arguments)]
-pub fn riser_penetration(
+pub fn riser_contact(
     stairs: &Staircase,
     g: &BarGeometry,
     x_o: f64,
@@ -191,7 +220,7 @@ pub fn riser_penetration(
     theta: f64,
     arm_angle: f64,
     climb_height: f64,
-) -> f64 {
+) -> (f64, Option<usize>) {
     let fore = theta.cos().abs().max(0.05);
     let (s, c) = slope.sin_cos();
     let t = s / c;
@@ -212,6 +241,7 @@ pub fn riser_penetration(
         }
     };
     let mut depth: f64 = 0.0;
+    let mut first = None;
     for i in stairs.nosings_between(x_o, xt) {
         let (rx, nz) = stairs.nosings[i];
         let limit = nz - climb_height;
@@ -231,8 +261,9 @@ pub fn riser_penetration(
             reach = (xp + (limit - zp) / tg).min(xt);
         }
         depth = depth.max(reach - rx);
+        first = first.or(Some(i));
     }
-    depth.max(0.0)
+    (depth.max(0.0), first)
 }
 
 #[cfg(test)]
@@ -263,10 +294,10 @@ mod tests {
     #[test]
     fn flat_on_the_floor_and_on_the_landing() {
         let s = stairs();
-        let p = rest_pose(&s, &BAR, -1.5, 0.0, 0.6);
+        let p = rest_pose(&s, &BAR, -1.5, 0.0, 0.6, None);
         assert!(p.slope.abs() < 1e-4 && p.z.abs() < 1e-6, "{p:?}");
         assert_eq!(p.on_stairs, 0.0);
-        let p = rest_pose(&s, &BAR, s.last_nosing_x() + 0.8, 0.0, 0.0);
+        let p = rest_pose(&s, &BAR, s.last_nosing_x() + 0.8, 0.0, 0.0, None);
         assert!(
             p.slope.abs() < 1e-4 && (p.z - s.landing_z()).abs() < 1e-6,
             "{p:?}"
@@ -276,7 +307,7 @@ mod tests {
     #[test]
     fn on_the_flight_along_the_nosings() {
         let s = stairs();
-        let p = rest_pose(&s, &BAR, 1.65, 0.0, 0.0);
+        let p = rest_pose(&s, &BAR, 1.65, 0.0, 0.0, None);
         assert!((p.slope - s.inclination()).abs() < 1e-4, "{p:?}");
         let pitch_line = 0.15 + 1.65 * 0.5;
         assert!((p.z - pitch_line).abs() < 1e-4, "{p:?}");
@@ -286,8 +317,8 @@ mod tests {
     #[test]
     fn raised_arms_lift_the_front_onto_the_first_step() {
         let s = stairs();
-        let before = rest_pose(&s, &BAR, -0.5, 0.0, 35f64.to_radians());
-        let mounting = rest_pose(&s, &BAR, -0.35, 0.0, 35f64.to_radians());
+        let before = rest_pose(&s, &BAR, -0.5, 0.0, 35f64.to_radians(), None);
+        let mounting = rest_pose(&s, &BAR, -0.35, 0.0, 35f64.to_radians(), None);
         assert!(before.slope.abs() < 1e-4);
         assert!(mounting.slope > 0.1, "{mounting:?}");
     }
@@ -296,8 +327,8 @@ mod tests {
     fn tips_over_the_last_nosing_when_the_cg_passes_it() {
         let s = stairs();
         let x_last = s.last_nosing_x();
-        let behind = rest_pose(&s, &BAR, x_last - 0.2, 0.0, 0.0);
-        let ahead = rest_pose(&s, &BAR, x_last + 0.05, 0.0, 0.0);
+        let behind = rest_pose(&s, &BAR, x_last - 0.2, 0.0, 0.0, None);
+        let ahead = rest_pose(&s, &BAR, x_last + 0.05, 0.0, 0.0, None);
         assert!(behind.slope > 0.3, "{behind:?}");
         assert!(ahead.slope < 0.1, "{ahead:?}");
     }
@@ -307,9 +338,14 @@ mod tests {
         let s = stairs();
         let front = BAR.front + BAR.arm_length;
         let x_o = 0.02 - front;
-        let d = riser_penetration(&s, &BAR, x_o, 0.0, 0.0, 0.0, 0.0, 0.05);
-        assert!((d - 0.02).abs() < 1e-9, "{d}");
-        let raised = riser_penetration(&s, &BAR, x_o, 0.0, 0.0, 0.0, 35f64.to_radians(), 0.05);
-        assert_eq!(raised, 0.0);
+        let (d, first) = riser_contact(&s, &BAR, x_o, 0.0, 0.0, 0.0, 0.0, 0.05);
+        assert!((d - 0.02).abs() < 1e-9 && first == Some(0), "{d}");
+        let blocked = rest_pose(&s, &BAR, x_o, 0.0, 0.0, first);
+        assert!(
+            blocked.slope.abs() < 1e-4,
+            "in front of the riser, not on it: {blocked:?}"
+        );
+        let raised = riser_contact(&s, &BAR, x_o, 0.0, 0.0, 0.0, 35f64.to_radians(), 0.05);
+        assert_eq!(raised, (0.0, None));
     }
 }
