@@ -96,8 +96,9 @@ impl ConfigBlock {
 /// (offsets in the payload, where the reply code is byte 0).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct StatusReport {
-    /// Payload bytes 1.. up to (not including) the status byte.
-    pub block: Vec<u8>,
+    /// Payload bytes 1.. up to (not including) the status byte; at least `MIN_BLOCK_LEN` long,
+    /// which is why it is private.
+    block: Vec<u8>,
     pub status: StatusByte,
 }
 
@@ -107,6 +108,11 @@ impl StatusReport {
     /// Block length the simulator sends. UNVERIFIED: sicktoolbox reads up to byte 130 and skips
     /// fields beyond; 152 is the length in the LMS telegram listing as remembered, not sourced.
     pub const SIM_BLOCK_LEN: usize = 152;
+
+    /// The raw block (payload bytes 1 up to the status byte), for fields not decoded here.
+    pub fn block(&self) -> &[u8] {
+        &self.block
+    }
 
     fn at(&self, payload_offset: usize) -> u8 {
         self.block[payload_offset - 1]

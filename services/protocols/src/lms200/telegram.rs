@@ -12,9 +12,9 @@ pub struct Telegram {
 }
 
 impl Telegram {
-    /// The command (or reply) code, the first payload byte.
-    pub fn command(&self) -> u8 {
-        self.payload[0]
+    /// The command (or reply) code, the first payload byte (always present in a parsed telegram).
+    pub fn command(&self) -> Option<u8> {
+        self.payload.first().copied()
     }
 
     /// The complete wire bytes of this telegram.
