@@ -5,7 +5,7 @@
 //! centring controller):
 //! - [`laser`]: straight wall segments in a laser scan (sliding window + random-sampling least
 //!   median of squares), heading `mod(theta_wall, pi/2)`;
-//! - vision: stair edges in a camera frame, heading `atan(-k / (y_m - y0))` per edge.
+//! - [`vision`]: stair edges in a camera frame, heading `atan(-k / (y_m - y0))` per edge.
 //!
 //! Bad input never panics and never yields an invented heading: each algorithm returns either an
 //! observation or a "no observation" with its reason. No clock, no I/O (except the log reader in
@@ -16,6 +16,7 @@ pub mod carmen;
 pub mod laser;
 pub mod params;
 pub mod replay;
+pub mod vision;
 
 pub use params::PerceptionParams;
 pub mod synth;

@@ -4,12 +4,14 @@ use serde::Deserialize;
 use stair_config::{Validate, Validator};
 
 use crate::laser::LaserParams;
+use crate::vision::VisionParams;
 
 /// The whole file: one section per algorithm.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PerceptionParams {
     pub laser: LaserParams,
+    pub vision: VisionParams,
 }
 
 impl PerceptionParams {
@@ -20,5 +22,6 @@ impl PerceptionParams {
 impl Validate for PerceptionParams {
     fn validate(&self, v: &mut Validator) {
         v.section("laser", &self.laser);
+        v.section("vision", &self.vision);
     }
 }

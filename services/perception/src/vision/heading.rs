@@ -1,0 +1,194 @@
+//! From stair edges to the frame's observation (paper section 3, eqs. 1-3).
+//!
+//! Each edge gives a heading through [`CameraModel::heading_of_line`] and an uncertainty
+//! `sigma = 1 / y_n^2` (y_n: its normalised distance below the horizon at the principal column).
+//! Edges that disagree with the merit-weighted median heading are dropped; the frame's heading is
+//! the mean of the rest weighted by their merit `L_h / sigma`, and its figure of merit is the paper's
+//! `G = sum(L_h) / sum(sigma)`. The heading variance reported to the Kalman filter is
+//! `variance_per_merit / G`, within the configured bounds: many long, near edges give a large G
+//! and a small variance, a few short far ones the opposite.
+//!
+//! The centring measurement comes from the edges' end points: an end point that is not clipped by
+//! the image border is where the step meets a wall; back-projected onto the body plane it gives
+//! that wall's distance from the robot's centre along the flight's lateral direction.
+
+use super::camera::CameraModel;
+use super::line::EdgeLine;
+use super::{StairEdge, VisionParams};
+
+/// What the edges of one frame say.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EdgeVerdict {
+    pub heading_rad: f64,
+    pub heading_variance_rad2: f64,
+    pub merit: f64,
+    pub d_left_m: Option<f64>,
+    pub d_right_m: Option<f64>,
+}
+
+/// Interpret each fitted line as a stair edge (heading, sigma); lines at or above the horizon, or
+/// implying a heading beyond +-45 deg, cannot be stair edges and are skipped.
+pub fn to_stair_edges(
+    lines: &[EdgeLine],
+    camera: &CameraModel,
+    params: &VisionParams,
+    out: &mut Vec<StairEdge>,
+) {
+    out.clear();
+    let margin = params.min_horizon_margin_px;
+    for l in lines {
+        let (Some(k), Some(v_m)) = (l.slope(), l.v_at(camera.cx)) else {
+            continue;
+        };
+        // The body plane's horizon is the image row v0; the whole edge must be below it.
+        let v0 = camera.horizon_row();
+        let (a, b) = (l.left(), l.right());
+        if v_m - v0 < margin || a.1 - v0 < margin || b.1 - v0 < margin {
+            continue;
+        }
+        let heading = camera.heading_of_line(k, v_m);
+        if heading.abs() > std::f64::consts::FRAC_PI_4 {
+            continue;
+        }
+        let y_n = camera.below_horizon(v_m);
+        out.push(StairEdge {
+            start: [a.0, a.1],
+            end: [b.0, b.1],
+            slope: k,
+            v_at_centre: v_m,
+            heading_rad: heading,
+            sigma: 1.0 / (y_n * y_n),
+            horizontal_length_px: l.horizontal_length(),
+            rms_px: l.rms_px,
+            pixels: l.moments.n as usize,
+            used: false,
+        });
+    }
+}
+
+/// Weighted median of `(value, weight)` pairs.
+fn weighted_median(items: &mut [(f64, f64)]) -> Option<f64> {
+    items.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = items.iter().map(|x| x.1).sum();
+    let mut acc = 0.0;
+    for &(v, w) in items.iter() {
+        acc += w;
+        if acc >= 0.5 * total {
+            return Some(v);
+        }
+    }
+    None
+}
+
+/// Judge the edges (mark the ones used) and compute the frame's heading, variance, figure of merit
+/// and wall distances. `None` when fewer than `min_edges` edges agree.
+pub fn judge(edges: &mut [StairEdge], camera: &CameraModel, params: &VisionParams) -> Option<EdgeVerdict> {
+    let merit = |e: &StairEdge| e.horizontal_length_px / e.sigma;
+    let mut items: Vec<(f64, f64)> = edges.iter().map(|e| (e.heading_rad, merit(e))).collect();
+    let median = weighted_median(&mut items)?;
+    let tol = params.heading_consensus_deg.to_radians();
+    let (mut sw, mut swh, mut sum_lh, mut sum_sigma, mut used) = (0.0, 0.0, 0.0, 0.0, 0);
+    for e in edges.iter_mut() {
+        e.used = (e.heading_rad - median).abs() <= tol;
+        if e.used {
+            let w = merit(e);
+            sw += w;
+            swh += w * e.heading_rad;
+            sum_lh += e.horizontal_length_px;
+            sum_sigma += e.sigma;
+            used += 1;
+        }
+    }
+    if used < params.min_edges || sw <= 0.0 {
+        return None;
+    }
+    let heading = swh / sw;
+    let g = sum_lh / sum_sigma;
+    let (lo, hi) = (
+        params.heading_sigma_floor_deg.to_radians(),
+        params.heading_sigma_max_deg.to_radians(),
+    );
+    let variance = (params.variance_per_merit / g).clamp(lo * lo, hi * hi);
+    let (d_left_m, d_right_m) = wall_distances(edges, heading, camera, params);
+    Some(EdgeVerdict {
+        heading_rad: heading,
+        heading_variance_rad2: variance,
+        merit: g,
+        d_left_m,
+        d_right_m,
+    })
+}
+
+/// Distances of the left and right walls from the used edges' unclipped end points.
+///
+/// Where a step meets a wall, its end point's lateral position (along the flight's left
+/// direction, on the body plane) is the wall's distance, the same for every step; an edge broken
+/// off early by a shadow ends somewhere inside instead, each at a different place, and no stair
+/// edge extends beyond the wall. So the wall is the outermost lateral position shared by at least
+/// `min_wall_contacts` end points (within `wall_cluster_m`), and closer than
+/// `min_wall_distance_m` (inside the robot's own width) it cannot be a wall.
+fn wall_distances(
+    edges: &[StairEdge],
+    heading: f64,
+    camera: &CameraModel,
+    params: &VisionParams,
+) -> (Option<f64>, Option<f64>) {
+    let m = params.border_margin_px;
+    let inside = |p: [f64; 2]| {
+        p[0] >= m
+            && p[0] <= camera.width as f64 - 1.0 - m
+            && p[1] >= m
+            && p[1] <= camera.height as f64 - 1.0 - m
+    };
+    // The flight's left direction in the body frame.
+    let (lx, ly) = (heading.sin(), heading.cos());
+    let lateral = |p: [f64; 2]| camera.to_body_plane(p[0], p[1]).map(|(x, y)| x * lx + y * ly);
+    let mut lefts: Vec<f64> = Vec::new();
+    let mut rights: Vec<f64> = Vec::new();
+    for e in edges.iter().filter(|e| e.used) {
+        if inside(e.start)
+            && let Some(d) = lateral(e.start)
+            && d > 0.0
+        {
+            lefts.push(d);
+        }
+        if inside(e.end)
+            && let Some(d) = lateral(e.end)
+            && d < 0.0
+        {
+            rights.push(-d);
+        }
+    }
+    lefts.retain(|&d| d >= params.min_wall_distance_m);
+    rights.retain(|&d| d >= params.min_wall_distance_m);
+    let wall = |v: &[f64]| outermost_shared(v, params.wall_cluster_m, params.min_wall_contacts);
+    (wall(&lefts), wall(&rights))
+}
+
+/// The mean of the outermost group of at least `min_support` values within `tol` of one of them.
+fn outermost_shared(values: &[f64], tol: f64, min_support: usize) -> Option<f64> {
+    let group = |c: f64| values.iter().copied().filter(move |&x| (x - c).abs() <= tol);
+    let centre = values
+        .iter()
+        .copied()
+        .filter(|&c| group(c).count() >= min_support)
+        .max_by(f64::total_cmp)?;
+    let n = group(centre).count();
+    Some(group(centre).sum::<f64>() / n as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_wall_is_the_outermost_place_where_end_points_agree() {
+        // Three contacts at 0.65 m, broken edges ending inside at 0.2 .. 0.5 m (two of them
+        // together at 0.33 m), one lone outlier outside.
+        let v = [0.2, 0.651, 0.33, 0.648, 0.5, 0.652, 0.331, 0.9];
+        let d = outermost_shared(&v, 0.03, 2).unwrap();
+        assert!((d - 0.65).abs() < 0.002, "{d}");
+        assert!(outermost_shared(&[0.2, 0.5], 0.03, 2).is_none());
+        assert!(outermost_shared(&[], 0.03, 1).is_none());
+    }
+}
