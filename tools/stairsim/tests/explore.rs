@@ -55,3 +55,33 @@ fn explore() {
         );
     }
 }
+
+#[test]
+#[ignore]
+fn dump_frames() {
+    use stairsim::sensors::camera::CameraModel;
+    let r = robot();
+    let s = quiet_scenario();
+    let mut sim = stairsim::Simulator::new(&s, &r, 1);
+    let mut a = OpenLoop::new(0.5);
+    let mut out = Vec::new();
+    let mut cmd = stairsim::Command::default();
+    use stairsim::Autonomy;
+    let mut cam = CameraModel::new(&r.sensors.camera, &s.sensors.camera, sim.staircase(), 2);
+    let mut frame = cam.blank_frame();
+    for (i, until) in [0.0, 4.0, 9.0].iter().enumerate() {
+        while sim.time() < *until {
+            cmd = a.command(sim.time());
+            sim.step(&cmd, &mut |_| false, &mut out);
+            for d in out.drain(..) {
+                if let stairsim::Delivery::Tilt(s) = d {
+                    a.on_tilt(sim.time(), &s);
+                }
+            }
+        }
+        cam.render(0.0, &sim.pose(), &mut frame);
+        let mut bytes = format!("P5 640 480 255\n").into_bytes();
+        bytes.extend_from_slice(&frame.pixels);
+        std::fs::write(format!("/tmp/frame{i}.pgm"), bytes).unwrap();
+    }
+}
