@@ -81,7 +81,7 @@ pub fn run_climb(
         step += 1;
         let truth = sim.truth();
         metrics.add(&truth, dt);
-        if step % truth_every == 0 {
+        if step.is_multiple_of(truth_every) {
             series.push(truth);
         }
         if truth.x > best_x + run.stuck_progress_m {

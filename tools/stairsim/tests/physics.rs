@@ -54,7 +54,7 @@ fn open_loop_heading_diverges_at_the_rate_of_the_paper_model() {
     use stairsim::Autonomy;
     // Climb straight until well onto the flight with the arms flat.
     while !(sim.truth().phase == Phase::Flight && sim.truth().x > 1.2 && sim.truth().arm.abs() < 1e-6) {
-        if (sim.time() * 1000.0).round() as u64 % 33 == 0 {
+        if ((sim.time() * 1000.0).round() as u64).is_multiple_of(33) {
             cmd = a.command(sim.time());
         }
         sim.step(&cmd, &mut |_| false, &mut out);

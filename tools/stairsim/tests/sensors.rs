@@ -193,7 +193,7 @@ fn camera_shows_dark_nosing_edges_where_the_nosings_project() {
         let (ur, vr) = cam
             .project(&pose, &Vector3::new(x, 0.0, z - 0.5 * stairs.rise))
             .unwrap();
-        if v < 2.0 || v > 477.0 || vr > 477.0 {
+        if !(2.0..=477.0).contains(&v) || vr > 477.0 {
             continue;
         }
         let (edge, riser) = (mean3(u, v), mean3(ur, vr));
