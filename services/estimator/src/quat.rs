@@ -115,9 +115,14 @@ impl JplQuat {
     #[inline]
     pub fn from_rotation_vector(phi: &Vector3<f64>) -> Self {
         let a2 = phi.norm_squared();
-        let (half_sinc, cos_half) = if a2 < 1e-8 {
-            // sin(a/2)/a and cos(a/2) to O(a^4): exact to double precision for a < 1e-4.
-            (0.5 - a2 / 48.0, 1.0 - a2 / 8.0)
+        let (half_sinc, cos_half) = if a2 < 1e-4 {
+            // sin(a/2)/a and cos(a/2) to O(a^6): the next terms are below 1e-19 for a < 1e-2, and a
+            // gyro step is almost always that small (no sin/cos on the hot path).
+            let a4 = a2 * a2;
+            (
+                0.5 - a2 / 48.0 + a4 / 3840.0 - a4 * a2 / 645_120.0,
+                1.0 - a2 / 8.0 + a4 / 384.0 - a4 * a2 / 46_080.0,
+            )
         } else {
             let a = a2.sqrt();
             ((0.5 * a).sin() / a, (0.5 * a).cos())

@@ -114,11 +114,14 @@ impl CoreState {
             }
         }
         self.q = rotate(&self.q, &w, dt);
-        let (mut phi, qd) = transition(&w, dt, &s.noise);
+        let (mut phi, mut qd) = transition(&w, dt, &s.noise);
         for (i, &ok) in trusted.iter().enumerate() {
             if !ok {
                 for r in 0..3 {
                     phi[(r, 3 + i)] = 0.0;
+                    // Nor does the bias noise enter the blind angle.
+                    qd[(i, 3 + r)] = 0.0;
+                    qd[(3 + r, i)] = 0.0;
                 }
             }
         }
@@ -210,17 +213,20 @@ impl CoreState {
                 self.fuse(lin, gate).map(Some)
             }
         };
-        self.keep_covariance_healthy(s);
+        // Propagation keeps P positive definite by construction (Φ P Φᵀ + Q_d, Q_d ⪰ 0): a cheap
+        // check suffices there; an update subtracts information, so it gets the full Cholesky test.
+        let full = matches!(event, Event::Tilt { .. } | Event::Heading { .. });
+        self.keep_covariance_healthy(full, s);
         result
     }
 
     /// Symmetric, finite and positive definite, or rebuilt: the diagonal is kept (floored) and the
     /// correlations dropped, which can only make the filter more cautious. Counted and timestamped
     /// so the status can say so.
-    pub(crate) fn keep_covariance_healthy(&mut self, s: &FilterSettings) {
+    pub(crate) fn keep_covariance_healthy(&mut self, full: bool, s: &FilterSettings) {
         let healthy = self.p.iter().all(|x| x.is_finite())
             && (0..6).all(|i| self.p[(i, i)] > 0.0)
-            && self.p.cholesky().is_some();
+            && (!full || self.p.cholesky().is_some());
         if healthy {
             return;
         }
@@ -256,4 +262,75 @@ fn initial_diagonal(s: &FilterSettings) -> [f64; 6] {
         .max(s.min_variance);
     let b = s.init_bias_sigma.powi(2).max(s.min_variance);
     [t, t, t, b, b, b]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::{EstimatorParams, SensorLimits};
+
+    fn settings() -> FilterSettings {
+        let p: EstimatorParams = stair_config::ConfigDir::discover(None)
+            .unwrap()
+            .load("estimator.toml")
+            .unwrap();
+        FilterSettings::new(
+            &p,
+            SensorLimits {
+                gyro_range_rad_s: 3.0,
+                tilt_range_rad: 1.0,
+            },
+        )
+    }
+
+    #[test]
+    fn a_covariance_that_lost_positive_definiteness_is_rebuilt_and_counted() {
+        let s = settings();
+        let mut st = CoreState::new(
+            1.0,
+            JplQuat::identity(),
+            Vector3::zeros(),
+            Matrix6::identity() * 1e-4,
+        );
+        st.p[(0, 1)] = 1.0; // |correlation| > 1
+        st.p[(1, 0)] = 1.0;
+        st.keep_covariance_healthy(true, &s);
+        assert!(st.p.cholesky().is_some());
+        assert_eq!(st.p[(0, 0)], 1e-4);
+        assert_eq!((st.recoveries, st.last_recovery_t), (1, 1.0));
+        st.p[(4, 4)] = f64::NAN;
+        st.p[(2, 2)] = -3e-5;
+        st.keep_covariance_healthy(true, &s);
+        assert!(st.p.cholesky().is_some() && st.p.iter().all(|x| x.is_finite()));
+        assert_eq!(st.p[(2, 2)], 3e-5);
+        assert_eq!(st.recoveries, 2);
+        // A healthy one is left alone.
+        let before = st.p;
+        st.keep_covariance_healthy(true, &s);
+        assert_eq!((st.p, st.recoveries), (before, 2));
+    }
+
+    #[test]
+    fn blind_axes_grow_as_an_unknown_constant_rate() {
+        let s = settings();
+        let mut st = CoreState::new(
+            0.0,
+            JplQuat::identity(),
+            Vector3::zeros(),
+            Matrix6::identity() * 1e-8,
+        );
+        for _ in 0..100 {
+            st.step(&Vector3::new(0.0, 0.0, 0.3), [true, true, false], 0.01, &s);
+        }
+        let su = s.unknown_rate_sigma;
+        // After 1 s blind on z: variance ≈ (σ_u · 1 s)², not σ_u² · dt · 1 s.
+        assert!(
+            (st.p[(2, 2)] / (su * su) - 1.0).abs() < 0.01,
+            "{}",
+            st.p[(2, 2)] / (su * su)
+        );
+        assert!(st.p[(0, 0)] < 1e-6);
+        // Its bias no longer couples into its angle.
+        assert!(st.p[(2, 5)].abs() < 1e-12);
+    }
 }
