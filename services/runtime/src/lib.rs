@@ -16,6 +16,7 @@ pub mod clock;
 mod error;
 pub mod event_loop;
 pub mod iceoryx;
+pub mod lifecycle;
 pub mod port;
 pub mod realtime;
 mod runtime;
@@ -23,6 +24,7 @@ pub mod telemetry;
 
 pub use error::RuntimeError;
 pub use event_loop::{Exit, Flow, Wake};
+pub use lifecycle::{LifecycleEndpoint, Transition, process_name};
 pub use port::{Input, Loan, Publisher, Received, Stamp, Subscriber};
 pub use runtime::{Runtime, RuntimeOptions};
 pub use telemetry::{HistogramId, LatencySummary, Telemetry};
