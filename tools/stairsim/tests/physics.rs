@@ -79,6 +79,7 @@ fn open_loop_heading_diverges_at_the_rate_of_the_paper_model() {
     let measured = (th1 / th0).ln() / (t1 - t0);
     let model = sim.vehicle().model.clone();
     let predicted = model.open_loop_divergence_rate(sim.staircase().inclination());
+    eprintln!("open-loop divergence: measured {measured:.4} 1/s, paper model {predicted:.4} 1/s");
     assert!(th1 > th0, "the heading error grows by itself");
     assert!(
         (measured - predicted).abs() < 0.2 * predicted,
