@@ -1,5 +1,6 @@
-//! The process set (`config/processes.toml`): which processes run, where, at what priority, and
-//! what the runtime inside each of them does (heartbeats, latency snapshots, memory locking).
+//! The process set (`config/processes.toml`): which processes run, where, at what priority, what
+//! the runtime inside each of them does (heartbeats, latency snapshots, memory locking), and how the
+//! supervisor watches, restarts and sequences them.
 
 use serde::Deserialize;
 
@@ -10,6 +11,8 @@ use crate::{Validate, Validator};
 pub struct ProcessSet {
     /// Settings every process's runtime uses unless its entry overrides them.
     pub runtime: RuntimeSettings,
+    /// How the supervisor watches and restarts the set and grants the drive permit.
+    pub supervisor: SupervisorSettings,
     #[serde(rename = "process")]
     pub processes: Vec<ProcessSpec>,
 }
@@ -22,6 +25,61 @@ pub struct RuntimeSettings {
     pub latency_snapshot_period_ms: u64,
     /// `mlockall` so page faults never stall the hot path (warns where the OS refuses).
     pub lock_memory: bool,
+}
+
+/// The supervisor's own timing and its defaults for the processes it restarts.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupervisorSettings {
+    /// How often the supervisor reaps children, checks deadlines and node liveness and retries
+    /// lifecycle requests: the floor of its reaction time to a dead process.
+    pub tick_period_ms: u64,
+    /// From start to first heartbeat: a process silent for longer is considered hung.
+    pub startup_timeout_ms: u64,
+    /// On start, how long to listen for heartbeats of a set that is still running (adopted, not
+    /// started twice) before starting the processes that are missing.
+    pub adopt_window_ms: u64,
+    /// A lifecycle request not answered within this long is sent again.
+    pub lifecycle_retry_ms: u64,
+    /// On SIGINT/SIGTERM, how long the set gets to exit after SIGTERM before SIGKILL.
+    pub stop_timeout_ms: u64,
+    /// Restart limits of every process that does not set its own `restart_limits`.
+    pub restart_limits: RestartLimits,
+    /// The estimator -> controller chain and the drive permit; without it no permit is granted.
+    pub drive_chain: Option<DriveChain>,
+}
+
+/// How often a failing process is restarted before the supervisor gives up on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RestartLimits {
+    /// Delay before the first restart in the window; doubled for each further one.
+    pub backoff_initial_ms: u64,
+    /// The doubling stops here.
+    pub backoff_max_ms: u64,
+    /// Restarts allowed within `window_ms`; one more failure and the supervisor gives up.
+    pub max_restarts: u32,
+    /// The sliding window the restarts are counted in; a process that stays up that long starts
+    /// again from the initial backoff.
+    pub window_ms: u64,
+}
+
+/// The processes the drive permit depends on, and the permit's timing.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriveChain {
+    /// The estimator's process name (must be a `lifecycle` process).
+    pub estimator: String,
+    /// The controller's process name (must be a `lifecycle` process); activated only once the
+    /// estimator is active and OK.
+    pub controller: String,
+    /// The estimator counts as lost when no attitude with status OK arrived for this long (after
+    /// it was OK once): the controller is deactivated, the permit revoked, the estimator restarted.
+    pub estimator_ok_timeout_ms: u64,
+    /// A granted permit expires this long after it was issued unless renewed.
+    pub permit_validity_ms: u64,
+    /// How often a granted permit is renewed (well inside its validity).
+    pub permit_renew_period_ms: u64,
 }
 
 /// One process of the set.
@@ -44,6 +102,25 @@ pub struct ProcessSpec {
     pub restart: RestartPolicy,
     /// A process not heard from (heartbeat) for this long is considered hung.
     pub heartbeat_deadline_ms: u64,
+    /// Managed through the lifecycle protocol (configure / activate / deactivate / reset) rather
+    /// than acting as soon as it runs.
+    #[serde(default)]
+    pub lifecycle: bool,
+    /// This process's own restart limits (default: the supervisor's).
+    #[serde(default)]
+    pub restart_limits: Option<RestartLimits>,
+}
+
+impl ProcessSet {
+    /// The process called `name`.
+    pub fn process(&self, name: &str) -> Option<&ProcessSpec> {
+        self.processes.iter().find(|p| p.name == name)
+    }
+
+    /// The restart limits in force for `spec`.
+    pub fn restart_limits(&self, spec: &ProcessSpec) -> RestartLimits {
+        spec.restart_limits.unwrap_or(self.supervisor.restart_limits)
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
@@ -58,6 +135,7 @@ pub enum RestartPolicy {
 impl Validate for ProcessSet {
     fn validate(&self, v: &mut Validator) {
         v.section("runtime", &self.runtime);
+        v.section("supervisor", &self.supervisor);
         v.each("process", &self.processes);
         for (i, p) in self.processes.iter().enumerate() {
             let dup = self.processes[..i].iter().any(|q| q.name == p.name);
@@ -66,7 +144,81 @@ impl Validate for ProcessSet {
                 !dup,
                 format!("{:?} is used twice", p.name),
             );
+            v.ensure(
+                &format!("process[{i}].heartbeat_deadline_ms"),
+                p.heartbeat_deadline_ms > self.runtime.heartbeat_period_ms,
+                format!(
+                    "{} must exceed runtime.heartbeat_period_ms ({})",
+                    p.heartbeat_deadline_ms, self.runtime.heartbeat_period_ms
+                ),
+            );
         }
+        if let Some(chain) = &self.supervisor.drive_chain {
+            for (key, name) in [("estimator", &chain.estimator), ("controller", &chain.controller)] {
+                let key = format!("supervisor.drive_chain.{key}");
+                match self.process(name) {
+                    None => v.fail(&key, format!("{name:?} is not a process of the set")),
+                    Some(p) => v.ensure(&key, p.lifecycle, format!("{name:?} must have lifecycle = true")),
+                }
+            }
+            v.ensure(
+                "supervisor.drive_chain.controller",
+                chain.estimator != chain.controller,
+                "the controller and the estimator must be different processes",
+            );
+        }
+    }
+}
+
+impl Validate for SupervisorSettings {
+    fn validate(&self, v: &mut Validator) {
+        v.range_int("tick_period_ms", self.tick_period_ms, 1, 1_000);
+        v.range_int("startup_timeout_ms", self.startup_timeout_ms, 10, 60_000);
+        v.range_int("adopt_window_ms", self.adopt_window_ms, 0, 10_000);
+        v.range_int("lifecycle_retry_ms", self.lifecycle_retry_ms, 5, 10_000);
+        v.range_int("stop_timeout_ms", self.stop_timeout_ms, 10, 60_000);
+        v.section("restart_limits", &self.restart_limits);
+        if let Some(chain) = &self.drive_chain {
+            v.section("drive_chain", chain);
+        }
+    }
+}
+
+impl Validate for RestartLimits {
+    fn validate(&self, v: &mut Validator) {
+        v.range_int("backoff_initial_ms", self.backoff_initial_ms, 1, 60_000);
+        v.range_int("backoff_max_ms", self.backoff_max_ms, 1, 600_000);
+        v.ensure(
+            "backoff_max_ms",
+            self.backoff_max_ms >= self.backoff_initial_ms,
+            format!(
+                "{} must be at least backoff_initial_ms ({})",
+                self.backoff_max_ms, self.backoff_initial_ms
+            ),
+        );
+        v.range_int("max_restarts", self.max_restarts, 0, 1_000);
+        v.range_int("window_ms", self.window_ms, 100, 86_400_000);
+    }
+}
+
+impl Validate for DriveChain {
+    fn validate(&self, v: &mut Validator) {
+        v.range_int(
+            "estimator_ok_timeout_ms",
+            self.estimator_ok_timeout_ms,
+            10,
+            60_000,
+        );
+        v.range_int("permit_validity_ms", self.permit_validity_ms, 10, 10_000);
+        v.range_int("permit_renew_period_ms", self.permit_renew_period_ms, 1, 10_000);
+        v.ensure(
+            "permit_renew_period_ms",
+            self.permit_renew_period_ms < self.permit_validity_ms,
+            format!(
+                "{} must be below permit_validity_ms ({}), or a granted permit lapses between renewals",
+                self.permit_renew_period_ms, self.permit_validity_ms
+            ),
+        );
     }
 }
 
@@ -101,5 +253,8 @@ impl Validate for ProcessSpec {
         }
         v.range_int("priority", self.priority, 0, 99);
         v.range_int("heartbeat_deadline_ms", self.heartbeat_deadline_ms, 5, 60_000);
+        if let Some(limits) = &self.restart_limits {
+            v.section("restart_limits", limits);
+        }
     }
 }

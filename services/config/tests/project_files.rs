@@ -29,6 +29,69 @@ fn project_files_are_valid() {
     let _: IpcConfig = dir.load("ipc.toml").unwrap();
     let set: ProcessSet = dir.load("processes.toml").unwrap();
     assert!(set.processes.iter().any(|p| p.name == "estimator"));
+    let chain = set
+        .supervisor
+        .drive_chain
+        .as_ref()
+        .expect("the project set has a drive chain");
+    assert!(set.process(&chain.estimator).unwrap().lifecycle);
+    assert!(set.process(&chain.controller).unwrap().lifecycle);
+    assert!(!set.process("perception").unwrap().lifecycle);
+}
+
+fn processes_text() -> String {
+    std::fs::read_to_string(project_config().path("processes.toml")).unwrap()
+}
+
+fn process_problems(text: &str) -> Vec<(String, String)> {
+    problems(&parse::<ProcessSet>(Path::new("processes.toml"), text).unwrap_err())
+}
+
+#[test]
+fn per_process_restart_limits_override_the_supervisor_defaults() {
+    let text = processes_text().replace(
+        "heartbeat_deadline_ms = 300\n",
+        "heartbeat_deadline_ms = 300\nrestart_limits = { backoff_initial_ms = 5, backoff_max_ms = 50, max_restarts = 2, window_ms = 1000 }\n",
+    );
+    let set = parse::<ProcessSet>(Path::new("processes.toml"), &text).unwrap();
+    let laser = set.process("acq-laser").unwrap();
+    assert_eq!(set.restart_limits(laser).max_restarts, 2);
+    let estimator = set.process("estimator").unwrap();
+    assert_eq!(set.restart_limits(estimator), set.supervisor.restart_limits);
+}
+
+#[test]
+fn a_drive_chain_must_name_managed_processes() {
+    let text = processes_text().replace("controller = \"controller\"", "controller = \"perception\"");
+    let p = process_problems(&text);
+    assert_eq!(p[0].0, "supervisor.drive_chain.controller", "{p:?}");
+    assert!(p[0].1.contains("lifecycle = true"), "{p:?}");
+    let text = processes_text().replace("estimator = \"estimator\"", "estimator = \"nobody\"");
+    let p = process_problems(&text);
+    assert_eq!(p[0].0, "supervisor.drive_chain.estimator", "{p:?}");
+}
+
+#[test]
+fn a_permit_renewed_slower_than_it_expires_is_refused() {
+    let text = processes_text().replace("permit_renew_period_ms = 50", "permit_renew_period_ms = 200");
+    let p = process_problems(&text);
+    assert_eq!(p[0].0, "supervisor.drive_chain.permit_renew_period_ms", "{p:?}");
+}
+
+#[test]
+fn inconsistent_restart_limits_and_deadlines_are_refused() {
+    let text = processes_text()
+        .replace("backoff_max_ms = 2000", "backoff_max_ms = 10")
+        .replace("heartbeat_deadline_ms = 100\n", "heartbeat_deadline_ms = 40\n");
+    let keys: Vec<_> = process_problems(&text).into_iter().map(|p| p.0).collect();
+    assert!(
+        keys.contains(&"supervisor.restart_limits.backoff_max_ms".to_string()),
+        "{keys:?}"
+    );
+    assert!(
+        keys.contains(&"process[5].heartbeat_deadline_ms".to_string()),
+        "{keys:?}"
+    );
 }
 
 #[test]
@@ -103,6 +166,17 @@ fn duplicate_process_names_are_refused() {
 heartbeat_period_ms = 50
 latency_snapshot_period_ms = 1000
 lock_memory = false
+[supervisor]
+tick_period_ms = 10
+startup_timeout_ms = 1000
+adopt_window_ms = 100
+lifecycle_retry_ms = 100
+stop_timeout_ms = 1000
+[supervisor.restart_limits]
+backoff_initial_ms = 10
+backoff_max_ms = 100
+max_restarts = 3
+window_ms = 1000
 [[process]]
 name = "estimator"
 executable = "estimator"
