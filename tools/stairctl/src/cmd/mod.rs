@@ -14,6 +14,9 @@ pub enum Command {
     Status(status::Args),
     /// Latency histograms of the running set, merged from the live snapshots.
     Latency(latency::Args),
+    /// Replay recorded sensor logs through the perception and estimation libraries.
+    #[command(subcommand)]
+    Replay(replay::ReplayTarget),
 }
 
 pub fn run(command: Command) -> anyhow::Result<()> {
@@ -22,6 +25,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Bench(t) => bench::run(t),
         Command::Status(a) => status::run(a),
         Command::Latency(a) => latency::run(a),
+        Command::Replay(t) => replay::run(t),
     }
 }
 
@@ -29,4 +33,5 @@ mod bench;
 mod check_config;
 mod latency;
 mod observe;
+mod replay;
 mod status;

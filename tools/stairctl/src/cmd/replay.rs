@@ -1,0 +1,113 @@
+//! `stairctl replay laser --carmen FILE [--json]`: run a recorded laser log through the laser wall
+//! algorithm (the same library the perception process runs) and print, per scan, the heading and
+//! wall distances, then a summary with the reasons scans gave no observation and the time per scan.
+//!
+//! The log is read as the robot's own scanner would see it: readings at or beyond the robot's
+//! laser range (`config/robot.toml` `[sensors.laser] max_range_m`, or `--max-range`) are no echo.
+//! Heading is CCW positive relative to the walls, modulo 90 deg, in [-45, 45).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use perception::PerceptionParams;
+use perception::carmen::read_log;
+use perception::replay::{LaserReplay, ReplayReport};
+use stair_config::ConfigDir;
+use stair_config::robot::RobotModel;
+
+/// What to replay.
+#[derive(Debug, clap::Subcommand)]
+pub enum ReplayTarget {
+    /// Replay a CARMEN log's FLASER scans through the laser wall algorithm.
+    Laser(LaserArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct LaserArgs {
+    /// CARMEN log (plain or .gz).
+    #[arg(long)]
+    carmen: PathBuf,
+    /// Print the report as JSON instead of tables.
+    #[arg(long)]
+    json: bool,
+    /// Configuration directory (default: $STAIR_CONFIG_DIR, else the nearest config/).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Treat readings at or beyond this range as no echo, m (default: the robot's laser range).
+    #[arg(long)]
+    max_range: Option<f64>,
+}
+
+pub fn run(target: ReplayTarget) -> anyhow::Result<()> {
+    match target {
+        ReplayTarget::Laser(a) => laser(a),
+    }
+}
+
+fn laser(args: LaserArgs) -> anyhow::Result<()> {
+    let dir = ConfigDir::discover(args.config.as_deref())?;
+    let params: PerceptionParams = dir.load(PerceptionParams::FILE)?;
+    let max_range = match args.max_range {
+        Some(m) => m,
+        None => dir.load::<RobotModel>("robot.toml")?.sensors.laser.max_range_m,
+    };
+    anyhow::ensure!(
+        max_range.is_finite() && max_range > 0.0,
+        "--max-range must be a positive number"
+    );
+    let scans = read_log(&args.carmen).with_context(|| "reading the CARMEN log")?;
+    let mut replay = LaserReplay::new(params.laser, max_range);
+    let start = Instant::now();
+    for scan in &scans {
+        replay.push(scan);
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    let mut report = replay.finish();
+    report.summary.set_elapsed(elapsed);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_tables(&report);
+    }
+    Ok(())
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "-".to_string(), |x| format!("{x:.digits$}"))
+}
+
+fn print_tables(report: &ReplayReport) {
+    println!(
+        "{:>6}  {:>9}  {:>8}  {:>7}  {:>7}  {:>8}  note",
+        "scan", "heading", "sigma", "d_left", "d_right", "segments"
+    );
+    println!(
+        "{:>6}  {:>9}  {:>8}  {:>7}  {:>7}  {:>8}",
+        "", "deg", "deg", "m", "m", ""
+    );
+    for s in &report.scans {
+        println!(
+            "{:>6}  {:>9}  {:>8}  {:>7}  {:>7}  {:>8}  {}",
+            s.index,
+            opt(s.heading_deg, 2),
+            opt(s.heading_sigma_deg, 2),
+            opt(s.d_left_m, 3),
+            opt(s.d_right_m, 3),
+            s.segments,
+            s.reject.map(|r| r.to_string()).unwrap_or_default()
+        );
+    }
+    let m = &report.summary;
+    println!();
+    println!("scans               {}", m.scans);
+    println!("with heading        {}", m.observed);
+    println!("with both walls     {}", m.both_walls);
+    println!("without observation {}", m.scans - m.observed);
+    for (reason, count) in &m.no_observation {
+        println!("  {reason:<17} {count}");
+    }
+    if let (Some(e), Some(per)) = (m.elapsed_s, m.time_per_scan_us) {
+        println!("time                {:.1} ms, {per:.1} us per scan", e * 1e3);
+    }
+}
