@@ -2,10 +2,11 @@
 //!
 //! How the log becomes the filter's sensors:
 //! - gyros: every sample, as the gyros;
-//! - tilt: the accelerometer block-averaged to `tilt_rate_hz` (an anti-aliasing decimation), fused
-//!   as the 3-axis gravity direction at the mean time of its block, i.e. half a block late, through
-//!   the filter's late-measurement history; its variance is `tilt_sigma²` plus the block's norm
-//!   deviation from g squared (in g units), so blocks carrying body acceleration count less;
+//! - tilt: the accelerometer block-averaged to `tilt_rate_hz` with the block's rotation compensated
+//!   by the gyro (see `decimate`), fused as the 3-axis gravity direction at its block's mean time,
+//!   i.e. half a block late, through the filter's late-measurement history; its variance is
+//!   `tilt_sigma²` plus the block's norm deviation from g squared (in g units), so blocks carrying
+//!   body acceleration count less;
 //! - heading: the reference orientation's yaw plus seeded Gaussian noise at `heading_rate_hz`,
 //!   delivered `heading_delay_s` after it was taken.
 //!
@@ -15,6 +16,7 @@
 //! which by the JPL/Hamilton bridge has the same numbers as the filter's JPL `^S_E q̄`.
 
 pub mod broad;
+mod decimate;
 pub mod metrics;
 
 use std::collections::VecDeque;
@@ -65,15 +67,6 @@ pub fn replay_settings(params: &EstimatorParams) -> FilterSettings {
     s
 }
 
-/// Accelerometer block average (the decimation to the tilt rate).
-#[derive(Debug, Default)]
-struct Block {
-    index: i64,
-    sum: Vector3<f64>,
-    t_sum: f64,
-    n: u32,
-}
-
 /// Run the filter over `samples` and score it against their reference.
 pub fn run(samples: &[ImuSample], settings: FilterSettings, replay: &ReplayParams) -> ReplayOutput {
     let mut filter = AttitudeFilter::new(settings);
@@ -84,10 +77,7 @@ pub fn run(samples: &[ImuSample], settings: FilterSettings, replay: &ReplayParam
     let heading_period = 1.0 / replay.heading_rate_hz;
     let g = settings.gravity;
 
-    let mut block = Block {
-        index: i64::MIN,
-        ..Block::default()
-    };
+    let mut decimator = decimate::TiltDecimator::new(replay.tilt_rate_hz);
     let mut next_heading_t = f64::NEG_INFINITY;
     let mut pending: VecDeque<(f64, HeadingMeasurement)> = VecDeque::new();
     let mut rows = Vec::with_capacity(samples.len());
@@ -97,29 +87,17 @@ pub fn run(samples: &[ImuSample], settings: FilterSettings, replay: &ReplayParam
         let t = s.t_s;
         let _ = filter.propagate(t, s.gyr_rad_s);
 
-        let index = (t * replay.tilt_rate_hz).floor() as i64;
-        if index != block.index {
-            if block.n > 0 {
-                let mean = block.sum / f64::from(block.n);
-                let norm_dev = (mean.norm() - g) / g;
-                let _ = filter.update_tilt(&TiltMeasurement {
-                    t: block.t_sum / f64::from(block.n),
-                    observation: TiltObservation::SpecificForce {
-                        body_m_s2: mean.into(),
-                        variance_rad2: tilt_var + norm_dev * norm_dev,
-                    },
-                });
-            }
-            block = Block {
-                index,
-                ..Block::default()
-            };
-        }
-        let acc = Vector3::from(s.acc_m_s2);
-        if acc.iter().all(|x| x.is_finite()) {
-            block.sum += acc;
-            block.t_sum += t;
-            block.n += 1;
+        let bias = filter.estimate().map_or(Vector3::zeros(), |e| e.gyro_bias_rad_s);
+        let block = decimator.push(t, &Vector3::from(s.gyr_rad_s), &Vector3::from(s.acc_m_s2), &bias);
+        if let Some((t_block, mean)) = block {
+            let norm_dev = (mean.norm() - g) / g;
+            let _ = filter.update_tilt(&TiltMeasurement {
+                t: t_block,
+                observation: TiltObservation::SpecificForce {
+                    body_m_s2: mean.into(),
+                    variance_rad2: tilt_var + norm_dev * norm_dev,
+                },
+            });
         }
 
         if t >= next_heading_t
@@ -158,6 +136,24 @@ pub fn run(samples: &[ImuSample], settings: FilterSettings, replay: &ReplayParam
         metrics: rms.finish(),
         counters: *filter.counters(),
     }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    #[error("{0}: no samples")]
+    Empty(String),
+}
+
+/// Read a BROAD log and replay it with the `[replay]` settings of `params` (what `stairctl replay imu`
+/// calls).
+pub fn run_file(path: &std::path::Path, params: &EstimatorParams) -> Result<ReplayOutput, ReplayError> {
+    let samples = read_log(path)?;
+    if samples.is_empty() {
+        return Err(ReplayError::Empty(path.display().to_string()));
+    }
+    Ok(run(&samples, replay_settings(params), &params.replay))
 }
 
 /// Write rows as `t_s,qw,qx,qy,qz` (BROAD's convention; `nan` before initialisation, as BROAD marks
