@@ -6,7 +6,7 @@
 
 use serde::Deserialize;
 
-use crate::{Validate, Validator};
+use crate::{ConfigDir, ConfigError, Validate, Validator, Violation};
 
 /// Environment variable that replaces `prefix`, so every test and CI run gets its own namespace.
 pub const PREFIX_ENV: &str = "STAIR_IPC_PREFIX";
@@ -25,9 +25,23 @@ pub struct IpcConfig {
 }
 
 impl IpcConfig {
-    /// The prefix in force: `$STAIR_IPC_PREFIX` when set, else the file's.
-    pub fn effective_prefix(&self) -> String {
-        std::env::var(PREFIX_ENV).unwrap_or_else(|_| self.prefix.clone())
+    /// `ipc.toml` of `dir`, with `$STAIR_IPC_PREFIX` replacing the prefix when it is set: what every
+    /// process of a set uses, so one variable moves the whole set into another namespace.
+    pub fn load(dir: &ConfigDir) -> Result<Self, ConfigError> {
+        let mut ipc: Self = dir.load("ipc.toml")?;
+        if let Ok(prefix) = std::env::var(PREFIX_ENV) {
+            if !prefix_is_valid(&prefix) {
+                return Err(ConfigError::invalid(
+                    std::path::Path::new(&format!("${PREFIX_ENV}")),
+                    vec![Violation {
+                        key: PREFIX_ENV.into(),
+                        reason: format!("{prefix:?} must be 1 to 32 characters of [A-Za-z0-9_-]"),
+                    }],
+                ));
+            }
+            ipc.prefix = prefix;
+        }
+        Ok(ipc)
     }
 }
 

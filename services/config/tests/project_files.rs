@@ -130,3 +130,19 @@ fn bad_prefix_is_refused() {
     let err = parse::<IpcConfig>(Path::new("ipc.toml"), text).unwrap_err();
     assert_eq!(problems(&err)[0].0, "prefix");
 }
+
+#[test]
+fn the_prefix_variable_replaces_the_files_prefix() {
+    // One test owns the variable; it is process-wide.
+    // SAFETY: no other test of this binary reads or writes STAIR_IPC_PREFIX.
+    unsafe { std::env::set_var(stair_config::ipc::PREFIX_ENV, "run42_") };
+    let ipc = IpcConfig::load(&project_config()).unwrap();
+    assert_eq!(ipc.prefix, "run42_");
+    unsafe { std::env::set_var(stair_config::ipc::PREFIX_ENV, "bad/prefix") };
+    let err = IpcConfig::load(&project_config()).unwrap_err().to_string();
+    assert!(
+        err.contains("STAIR_IPC_PREFIX") && err.contains("bad/prefix"),
+        "{err}"
+    );
+    unsafe { std::env::remove_var(stair_config::ipc::PREFIX_ENV) };
+}

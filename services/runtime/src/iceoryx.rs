@@ -14,10 +14,11 @@ pub fn quiet_logging() {
     set_log_level_from_env_or(LogLevel::Error);
 }
 
-/// iceoryx2's [`Config`] with the project's prefix (or `$STAIR_IPC_PREFIX`), root path and timeouts.
+/// iceoryx2's [`Config`] with the given prefix, root path and timeouts (see [`IpcConfig::load`] for the
+/// `$STAIR_IPC_PREFIX` override).
 pub fn iceoryx2_config(ipc: &IpcConfig) -> Result<Config, RuntimeError> {
     quiet_logging();
-    let prefix = ipc.effective_prefix();
+    let prefix = ipc.prefix.clone();
     if !stair_config::ipc::prefix_is_valid(&prefix) {
         return Err(RuntimeError::IpcSetting {
             setting: "prefix",

@@ -83,7 +83,7 @@ impl Runtime {
     /// Start process `name` with the configuration directory's `ipc.toml` and its entry of
     /// `processes.toml` (pinning, priority, reporting periods).
     pub fn from_config(name: &str, dir: &ConfigDir) -> Result<Self, RuntimeError> {
-        let ipc: IpcConfig = dir.load("ipc.toml")?;
+        let ipc = IpcConfig::load(dir)?;
         let set: ProcessSet = dir.load("processes.toml")?;
         Self::start(name, &ipc, RuntimeOptions::for_process(&set, name))
     }

@@ -41,7 +41,7 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    let ipc: IpcConfig = ConfigDir::discover(None)?.load("ipc.toml")?;
+    let ipc = IpcConfig::load(&ConfigDir::discover(None)?)?;
     let rt = Runtime::start(&args.name, &ipc, RuntimeOptions::default())?;
     match args.topic {
         TopicArg::Gyro => role(&rt, &args, &topics::GYRO),

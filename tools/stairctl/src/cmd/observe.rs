@@ -11,7 +11,7 @@ use stair_runtime::{Received, Runtime, Subscriber};
 /// An observer runtime in the set's namespace (the config's prefix or `$STAIR_IPC_PREFIX`).
 pub fn observer(config: Option<&Path>, what: &str) -> anyhow::Result<Runtime> {
     let dir = ConfigDir::discover(config)?;
-    let ipc: IpcConfig = dir.load("ipc.toml")?;
+    let ipc = IpcConfig::load(&dir)?;
     Ok(Runtime::observer(
         &format!("stairctl-{what}-{}", std::process::id()),
         &ipc,
