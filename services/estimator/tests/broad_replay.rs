@@ -47,13 +47,20 @@ fn trial_14_meets_the_accuracy_targets() {
 
 #[test]
 fn late_headings_in_a_replay_cost_little() {
-    // The same trial with every heading delivered 80 ms after it was taken.
+    // The 20 s excerpt (kept short for debug builds) with every heading delivered 80 ms after it
+    // was taken, against the same run with no delay.
+    let file = data("05_excerpt_t60-80s.csv");
+    let on_time = run_file(&file, &params()).unwrap().metrics;
     let mut p = params();
     p.replay.heading_delay_s = 0.08;
-    let out = run_file(&data("14_undisturbed_slow_translation_with_breaks_B.csv.gz"), &p).unwrap();
-    println!("BROAD 14, headings 80 ms late: {:?}", out.metrics);
-    assert!(out.counters.other_heading.fused_late > 1500);
-    assert!(out.metrics.heading_rmse_deg <= 0.5 && out.metrics.inclination_rmse_deg <= 0.8);
+    let out = run_file(&file, &p).unwrap();
+    println!(
+        "BROAD 05 excerpt, headings on time: {on_time:?}\n                  80 ms late: {:?}",
+        out.metrics
+    );
+    assert!(out.counters.other_heading.fused_late > 150);
+    assert!(out.metrics.heading_rmse_deg <= on_time.heading_rmse_deg + 0.05);
+    assert!(out.metrics.inclination_rmse_deg <= on_time.inclination_rmse_deg + 0.05);
 }
 
 #[test]
