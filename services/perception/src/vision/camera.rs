@@ -17,9 +17,11 @@
 //! ```
 //!
 //! with `k = dv/du` the edge's slope in the image (pixel slope = normalised slope). For a level
-//! camera (beta = 0) this is the paper's `theta = atan(-k / (y_m - y0))` in normalised
-//! coordinates, y0 being the projection centre's y coordinate; the paper's minus sign is that of an
-//! image y axis pointing up (equivalently, of a clockwise heading). With our pitched camera y0
+//! camera (beta = 0) this is the paper's `theta = atan(-k / (y_m - y0))` in normalised coordinates
+//! (f = 1), y0 being the projection centre's y coordinate, up to the sign: written with the image
+//! y axis pointing up, the paper's expression equals minus our heading, i.e. the paper counts the
+//! heading clockwise (the magnitude is identical; `level_camera_reduces_to_the_papers_formula`
+//! checks it). With our pitched camera y0
 //! becomes the horizon row and a factor cos(beta) appears. The mapping needs no camera height and
 //! holds for any line along `e` (nosings and the concave tread-riser corners alike), because it uses
 //! only the vanishing point. The edge's uncertainty is the paper's `sigma = 1 / y_m^2` with y_m
