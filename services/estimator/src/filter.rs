@@ -140,41 +140,36 @@ impl AttitudeFilter {
                 return Err(r);
             }
         };
-        self.counters.gyro.accepted += 1;
-        for _ in step.trusted.iter().filter(|ok| !**ok) {
-            self.counters.gyro.rejected.add(Rejection::StuckAxis);
-        }
-        if step.gap {
-            self.counters.gyro_gaps += 1;
-        }
         let outcome = GyroOutcome {
             after_gap: step.gap,
             stuck_axes: step.trusted.map(|ok| !ok),
         };
-        match &mut self.history {
+        let result = match &mut self.history {
             None => {
                 self.init.add_gyro(t, &step.rate, &self.settings);
                 Ok(outcome)
             }
+            // Older than anything kept (only possible right after an initialisation stamped at a
+            // measurement's time): the filter is already past it.
+            Some(h) if t < h.earliest_t() => Err(Rejection::TooOld),
             Some(h) => {
-                if t < h.earliest_t() {
-                    // Older than anything kept: the filter already went past it without it.
-                    self.counters.gyro.rejected.add(Rejection::TooOld);
-                    return Err(Rejection::TooOld);
-                }
                 let before = h.latest().recoveries;
-                match h.insert(Event::Gyro(step), None, &self.settings) {
-                    Ok(_) => {
-                        self.counters.covariance_recoveries += h.latest().recoveries.saturating_sub(before);
-                        Ok(outcome)
-                    }
-                    Err(r) => {
-                        self.counters.gyro.rejected.add(r);
-                        Err(r)
-                    }
-                }
+                let inserted = h.insert(Event::Gyro(step), None, &self.settings);
+                self.counters.covariance_recoveries += h.latest().recoveries.saturating_sub(before);
+                inserted.map(|_| outcome)
             }
+        };
+        match result {
+            Ok(_) => {
+                self.counters.gyro.accepted += 1;
+                for _ in step.trusted.iter().filter(|ok| !**ok) {
+                    self.counters.gyro.rejected.add(Rejection::StuckAxis);
+                }
+                self.counters.gyro_gaps += u64::from(step.gap);
+            }
+            Err(r) => self.counters.gyro.rejected.add(r),
         }
+        result
     }
 
     /// Called by the shell when the gyro stream has been silent: if the last sample is older than the
