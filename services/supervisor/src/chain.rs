@@ -1,0 +1,141 @@
+//! The estimator's health as the drive chain needs it: active, and its attitude status OK recently.
+//!
+//! The controller may only act on an attitude the estimator vouches for, so the supervisor
+//! activates the controller only while the estimator is active and its latest OK attitude is
+//! recent. An estimator that was OK and then stays not OK for longer than the timeout is *lost*
+//! (it is restarted and resumes warm from its checkpoint); one that never became OK after a start is
+//! merely not ready, and the chain simply waits, stopped, rather than kill it in a loop.
+
+use shm_types::EstimatorStatus;
+
+/// What the supervisor knows of the current estimator instance's output.
+#[derive(Debug, Clone)]
+pub struct EstimatorWatch {
+    ok_timeout_ns: u64,
+    /// When the current instance started (spawned or adopted): older attitudes are its
+    /// predecessor's and count for nothing.
+    instance_since: u64,
+    last_ok_at: Option<u64>,
+    latest: Option<(EstimatorStatus, u64)>,
+}
+
+impl EstimatorWatch {
+    pub fn new(ok_timeout_ns: u64) -> Self {
+        Self {
+            ok_timeout_ns,
+            instance_since: 0,
+            last_ok_at: None,
+            latest: None,
+        }
+    }
+
+    /// A new estimator instance runs since `since_ns` (or none runs): forget the old one's output.
+    pub fn new_instance(&mut self, since_ns: u64) {
+        self.instance_since = since_ns;
+        self.last_ok_at = None;
+        self.latest = None;
+    }
+
+    /// An attitude sample with `status`, published at `at_ns`.
+    pub fn on_attitude(&mut self, status: EstimatorStatus, at_ns: u64) {
+        if at_ns < self.instance_since {
+            return;
+        }
+        if self.latest.is_none_or(|(_, t)| at_ns >= t) {
+            self.latest = Some((status, at_ns));
+        }
+        if status == EstimatorStatus::OK && self.last_ok_at.is_none_or(|t| at_ns > t) {
+            self.last_ok_at = Some(at_ns);
+        }
+    }
+
+    /// The estimator may be acted upon: it is active (`running_active`), its last OK attitude is
+    /// within the timeout, and its latest attitude does not say INVALID.
+    pub fn is_ok(&self, now_ns: u64, running_active: bool) -> bool {
+        running_active
+            && self
+                .last_ok_at
+                .is_some_and(|t| now_ns.saturating_sub(t) <= self.ok_timeout_ns)
+            && self.latest.is_none_or(|(s, _)| s != EstimatorStatus::INVALID)
+    }
+
+    /// The estimator was OK in this instance and has not been for longer than the timeout while
+    /// still active: lost, to be restarted. Returns how long it has not been OK, ns.
+    pub fn lost_for(&self, now_ns: u64, running_active: bool) -> Option<u64> {
+        let since_ok = now_ns.saturating_sub(self.last_ok_at?);
+        (running_active && since_ok > self.ok_timeout_ns).then_some(since_ok)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    fn watch() -> EstimatorWatch {
+        let mut w = EstimatorWatch::new(300 * MS);
+        w.new_instance(1_000 * MS);
+        w
+    }
+
+    #[test]
+    fn ok_needs_an_active_estimator_and_a_recent_ok_attitude() {
+        let mut w = watch();
+        assert!(!w.is_ok(1_100 * MS, true), "nothing received yet");
+        w.on_attitude(EstimatorStatus::INITIALISING, 1_100 * MS);
+        assert!(!w.is_ok(1_100 * MS, true));
+        w.on_attitude(EstimatorStatus::OK, 1_200 * MS);
+        assert!(w.is_ok(1_200 * MS, true));
+        assert!(
+            !w.is_ok(1_200 * MS, false),
+            "an inactive estimator is not acted upon"
+        );
+        w.on_attitude(EstimatorStatus::DEGRADED, 1_300 * MS);
+        assert!(
+            w.is_ok(1_500 * MS, true),
+            "a short spell of DEGRADED is tolerated"
+        );
+        assert!(!w.is_ok(1_501 * MS, true), "but not longer than the timeout");
+        assert_eq!(w.lost_for(1_501 * MS, true), Some(301 * MS));
+        assert_eq!(w.lost_for(1_501 * MS, false), None, "not lost while inactive");
+    }
+
+    #[test]
+    fn invalid_stops_the_chain_at_once() {
+        let mut w = watch();
+        w.on_attitude(EstimatorStatus::OK, 1_100 * MS);
+        w.on_attitude(EstimatorStatus::INVALID, 1_110 * MS);
+        assert!(!w.is_ok(1_110 * MS, true));
+        w.on_attitude(EstimatorStatus::OK, 1_120 * MS);
+        assert!(w.is_ok(1_120 * MS, true));
+    }
+
+    #[test]
+    fn an_estimator_that_never_became_ok_is_not_lost() {
+        let mut w = watch();
+        w.on_attitude(EstimatorStatus::INITIALISING, 1_100 * MS);
+        assert_eq!(w.lost_for(60_000 * MS, true), None);
+    }
+
+    #[test]
+    fn the_previous_instance_output_counts_for_nothing() {
+        let mut w = watch();
+        w.on_attitude(EstimatorStatus::OK, 1_100 * MS);
+        w.new_instance(2_000 * MS);
+        w.on_attitude(EstimatorStatus::OK, 1_900 * MS); // queued from the old instance
+        assert!(!w.is_ok(2_000 * MS, true));
+        assert_eq!(w.lost_for(9_000 * MS, true), None);
+    }
+
+    #[test]
+    fn samples_out_of_order_keep_the_newest() {
+        let mut w = watch();
+        w.on_attitude(EstimatorStatus::OK, 1_200 * MS);
+        w.on_attitude(EstimatorStatus::INVALID, 1_100 * MS);
+        assert!(
+            w.is_ok(1_200 * MS, true),
+            "an older INVALID does not override a newer OK"
+        );
+    }
+}
