@@ -5,6 +5,7 @@
 //! the one of `config/robot.toml`; the world (staircase, disturbances, imperfections) comes from a
 //! scenario in `config/scenarios/`, which no algorithm may read.
 
+pub mod devices;
 pub mod fast;
 pub mod geometry;
 pub mod metrics;
