@@ -81,6 +81,18 @@ fn heading(t: f64, h: f64) -> HeadingMeasurement {
     }
 }
 
+/// CPU time consumed by this thread.
+fn thread_cpu_time() -> Duration {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime only writes the timespec we pass it.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0);
+    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+}
+
 fn benches(c: &mut Criterion) {
     let (mut f, mut t, mut k) = running();
     c.bench_function("filter/propagate one gyro sample", |b| {
@@ -133,6 +145,44 @@ fn benches(c: &mut Criterion) {
             black_box(f.update_heading(&heading(t - 0.08, h_then))).unwrap();
         },
     );
+
+    // The same two targets in THREAD CPU time: on a shared 2-core machine wall time mostly measures
+    // the other engineers' builds. Updates here are back to back at one time stamp (each one a full
+    // linearise, gate, Joseph update, health check and history append).
+    let (mut f, mut t, mut k) = running();
+    c.bench_function("cpu/propagate one gyro sample", |b| {
+        b.iter_custom(|iters| {
+            let start = thread_cpu_time();
+            for _ in 0..iters {
+                k += 1;
+                t += DT;
+                black_box(f.propagate(black_box(t), black_box(rates(k)))).unwrap();
+            }
+            thread_cpu_time() - start
+        })
+    });
+    let (mut f, t, _) = running();
+    let h = f.estimate().unwrap().heading_rad;
+    c.bench_function("cpu/heading update (on time)", |b| {
+        b.iter_custom(|iters| {
+            let start = thread_cpu_time();
+            for _ in 0..iters {
+                black_box(f.update_heading(black_box(&heading(t, h)))).unwrap();
+            }
+            thread_cpu_time() - start
+        })
+    });
+    let (mut f, t, _) = running();
+    let m = tilt_from_estimate(&f, t);
+    c.bench_function("cpu/accelerometer tilt update (on time)", |b| {
+        b.iter_custom(|iters| {
+            let start = thread_cpu_time();
+            for _ in 0..iters {
+                black_box(f.update_tilt(black_box(&m))).unwrap();
+            }
+            thread_cpu_time() - start
+        })
+    });
 
     let noise = GyroNoise {
         rate_density: 3e-4,
