@@ -21,6 +21,7 @@ pub struct RobotModel {
     pub motor: Motor,
     pub arms: Arms,
     pub sensors: Sensors,
+    pub drives: Drives,
 }
 
 /// The chassis (paper section 2.1: about 20 kg, 60 x 50 x 17 cm).
@@ -156,10 +157,29 @@ pub struct Camera {
     pub pitch_down_deg: f64,
 }
 
+/// The two CiA 402 motor drives on the CAN bus (profile velocity mode), one per track.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Drives {
+    /// CANopen node ids of the left and right track's drive.
+    pub left_node_id: u8,
+    pub right_node_id: u8,
+    /// Motor speed of one count of the drives' velocity objects (0x60FF target, 0x606C actual), rpm.
+    pub velocity_unit_rpm: f64,
+}
+
 impl RobotModel {
     /// Weight W = m g.
     pub fn weight_n(&self) -> f64 {
         self.body.mass_kg * GRAVITY
+    }
+
+    /// Drive velocity counts (0x60FF / 0x606C) per m/s of track speed: track speed over the
+    /// sprocket radius is sprocket rad/s, times the gear ratio motor rad/s, in rpm over the unit.
+    /// The drives and their emulation in the simulator convert with this one factor.
+    pub fn drive_counts_per_m_s(&self) -> f64 {
+        let motor_rad_s = self.tracks.gear_ratio / self.tracks.sprocket_radius_m;
+        motor_rad_s * 60.0 / (2.0 * core::f64::consts::PI) / self.drives.velocity_unit_rpm
     }
 }
 
@@ -170,11 +190,25 @@ impl Validate for RobotModel {
         v.section("motor", &self.motor);
         v.section("arms", &self.arms);
         v.section("sensors", &self.sensors);
+        v.section("drives", &self.drives);
         v.ensure(
             "tracks.separation_m",
             self.tracks.separation_m <= self.body.width_m,
             "the tracks cannot be further apart than the body is wide",
         );
+    }
+}
+
+impl Validate for Drives {
+    fn validate(&self, v: &mut Validator) {
+        v.range_int("left_node_id", self.left_node_id, 1, 127);
+        v.range_int("right_node_id", self.right_node_id, 1, 127);
+        v.ensure(
+            "right_node_id",
+            self.right_node_id != self.left_node_id,
+            "the two drives need different node ids",
+        );
+        v.range("velocity_unit_rpm", self.velocity_unit_rpm, 1e-3, 100.0);
     }
 }
 

@@ -1,0 +1,18 @@
+//! Hardware I/O of the stair-climbing robot: one acquisition process per device bus.
+//!
+//! * [`laser`]: the SICK LMS-200 driver (bring-up, stream, resynchronisation) -> `sensors/scan`.
+//! * [`tilt`]: the PNI TCM2 driver -> `sensors/tilt`.
+//! * [`can`]: the CAN bus (socketcan or the simulator's iceoryx2 bus), the gyro board ->
+//!   `sensors/gyro`, the CiA 402 master of the track drives -> `sensors/motor_feedback`.
+//! * [`gate`]: the actuator gate in the CAN process, a pure function of the newest command, the
+//!   supervisor's permit and the drives' state.
+//! * [`camera`]: frames from the simulator's frame grabber topic -> `sensors/image`, zero-copy.
+//!
+//! The drivers' decoding is `stair_protocols`, the same code the simulator's device emulators
+//! encode with; the drivers add the I/O, the timeouts and the recovery.
+
+pub mod can;
+pub mod config;
+pub mod gate;
+
+pub use config::AcquisitionConfig;
