@@ -147,6 +147,16 @@ pub const SIM_FAULT: Topic<SimFault> = Topic::new(
     },
 );
 pub const SIM_DEVICES: Topic<SimDevices> = Topic::new("sim/devices", Qos::state(1));
+/// The simulator's frame grabber: raw frames, same layout as the camera's; `acq-camera` copies
+/// each into a `sensors/image` sample in place, keeping the simulator's exposure time as the
+/// acquisition time (header `acquired_ns`).
+pub const SIM_CAMERA: Topic<CameraFrame> = Topic::new(
+    "sim/camera",
+    Qos {
+        max_subscribers: 2,
+        ..Qos::sensor(1)
+    },
+);
 
 /// The estimator's warm-restart state lives in an iceoryx2 blackboard of this name (key 0).
 pub const ESTIMATOR_CHECKPOINT: &str = "estimator/checkpoint";
@@ -171,6 +181,7 @@ pub fn visit_all<V: TopicVisitor>(v: &mut V) -> Result<(), V::Error> {
     v.visit(&SIM_TRUTH)?;
     v.visit(&SIM_FAULT)?;
     v.visit(&SIM_DEVICES)?;
+    v.visit(&SIM_CAMERA)?;
     Ok(())
 }
 

@@ -105,7 +105,7 @@ fn every_topic_is_visited_once_with_a_sane_qos() {
         "duplicate topic names: {:?}",
         names.0
     );
-    assert_eq!(names.0.len(), 18);
+    assert_eq!(names.0.len(), 19);
     assert_eq!(
         topics::TRACK_COMMAND.qos.max_publishers,
         1,

@@ -11,8 +11,13 @@
 //! The drivers' decoding is `stair_protocols`, the same code the simulator's device emulators
 //! encode with; the drivers add the I/O, the timeouts and the recovery.
 
+pub mod camera;
 pub mod can;
 pub mod config;
 pub mod gate;
+pub mod housekeeping;
+pub mod laser;
+pub mod serial;
+pub mod tilt;
 
 pub use config::AcquisitionConfig;

@@ -1,1 +1,106 @@
-fn main() {}
+//! `acquisition --bus can|laser|tilt|camera [--device PATH]`: one acquisition process per device
+//! bus. The process name is `$STAIR_PROCESS_NAME` when the supervisor sets it, else `acq-<bus>`.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use acquisition::AcquisitionConfig;
+use acquisition::can::{CanBus, IceoryxBus, SocketCanBus};
+use acquisition::config::CanBackend;
+use clap::{Parser, ValueEnum};
+use shm_types::topics;
+use stair_config::ConfigDir;
+use stair_config::robot::RobotModel;
+use stair_runtime::Runtime;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Bus {
+    Can,
+    Laser,
+    Tilt,
+    Camera,
+}
+
+impl Bus {
+    fn name(self) -> &'static str {
+        match self {
+            Bus::Can => "can",
+            Bus::Laser => "laser",
+            Bus::Tilt => "tilt",
+            Bus::Camera => "camera",
+        }
+    }
+}
+
+#[derive(Debug, Parser)]
+#[command(name = "acquisition", about = "Hardware I/O: one process per device bus")]
+struct Args {
+    #[arg(long, value_enum)]
+    bus: Bus,
+    /// Serial device (laser, tilt); overrides acquisition.toml. "sim": the path the simulator
+    /// publishes on sim/devices.
+    #[arg(long)]
+    device: Option<String>,
+}
+
+/// Environment variable through which the supervisor names the process.
+const PROCESS_NAME_ENV: &str = "STAIR_PROCESS_NAME";
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("STAIR_LOG").unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+    let name = std::env::var(PROCESS_NAME_ENV)
+        .ok()
+        .filter(|n| !n.is_empty())
+        .unwrap_or_else(|| format!("acq-{}", args.bus.name()));
+    let dir = ConfigDir::discover(None)?;
+    let cfg: AcquisitionConfig = dir.load("acquisition.toml")?;
+    let robot: RobotModel = dir.load("robot.toml")?;
+    let rt = Runtime::from_config(&name, &dir)?;
+    match args.bus {
+        Bus::Can => {
+            let bus: Box<dyn CanBus> = match cfg.can.backend {
+                CanBackend::Iceoryx => Box::new(IceoryxBus::open(&rt)?),
+                CanBackend::Socketcan => Box::new(SocketCanBus::open(&cfg.can.interface)?),
+            };
+            acquisition::can::process::run(&rt, bus.as_ref(), &cfg, &robot)
+        }
+        Bus::Laser => {
+            let device = device_path(&rt, args.device.as_deref().unwrap_or(&cfg.laser.device), true)?;
+            let settings =
+                acquisition::laser::settings(&robot.sensors.laser, &cfg.laser).map_err(anyhow::Error::msg)?;
+            acquisition::laser::process::run(&rt, &device, &settings)
+        }
+        Bus::Tilt => {
+            let device = device_path(&rt, args.device.as_deref().unwrap_or(&cfg.tilt.device), false)?;
+            let settings = acquisition::tilt::settings(&robot.sensors.tilt, &cfg.tilt);
+            acquisition::tilt::process::run(&rt, &device, &settings)
+        }
+        Bus::Camera => acquisition::camera::run(&rt, Duration::from_millis(cfg.camera.frame_deadline_ms)),
+    }
+}
+
+/// The device path: as given, or for "sim" the one the simulator publishes (waiting for it).
+fn device_path(rt: &Runtime, configured: &str, laser: bool) -> anyhow::Result<PathBuf> {
+    if configured != "sim" {
+        return Ok(PathBuf::from(configured));
+    }
+    let devices = rt.subscriber(&topics::SIM_DEVICES, None)?;
+    let mut hk = acquisition::housekeeping::Housekeeping::new(rt);
+    while hk.tick() {
+        if let Some(d) = devices.receive_latest()? {
+            let raw = if laser { &d.laser_tty } else { &d.tilt_tty };
+            let len = raw.iter().position(|&b| b == 0).unwrap_or(raw.len());
+            if len > 0 {
+                return Ok(PathBuf::from(String::from_utf8_lossy(&raw[..len]).into_owned()));
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    anyhow::bail!("stopped while waiting for the simulator's device paths")
+}
