@@ -36,6 +36,9 @@ pub struct SupervisorSettings {
     pub tick_period_ms: u64,
     /// From start to first heartbeat: a process silent for longer is considered hung.
     pub startup_timeout_ms: u64,
+    /// How often the iceoryx2 node list is scanned for dead nodes (their stale resources removed);
+    /// also right after a death is seen. Reading the list costs more than the rest of a tick.
+    pub node_scan_period_ms: u64,
     /// On start, how long to listen for heartbeats of a set that is still running (adopted, not
     /// started twice) before starting the processes that are missing.
     pub adopt_window_ms: u64,
@@ -174,6 +177,7 @@ impl Validate for SupervisorSettings {
     fn validate(&self, v: &mut Validator) {
         v.range_int("tick_period_ms", self.tick_period_ms, 1, 1_000);
         v.range_int("startup_timeout_ms", self.startup_timeout_ms, 10, 60_000);
+        v.range_int("node_scan_period_ms", self.node_scan_period_ms, 1, 10_000);
         v.range_int("adopt_window_ms", self.adopt_window_ms, 0, 10_000);
         v.range_int("lifecycle_retry_ms", self.lifecycle_retry_ms, 5, 10_000);
         v.range_int("stop_timeout_ms", self.stop_timeout_ms, 10, 60_000);
