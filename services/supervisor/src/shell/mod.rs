@@ -1,7 +1,118 @@
-//! The supervisor's shell (in progress): spawning, reaping, signals and iceoryx2.
+//! The supervisor's shell: configuration, iceoryx2, child processes and the run loop around the
+//! pure [`Supervisor`](crate::Supervisor).
+//!
+//! Stopping: SIGINT or SIGTERM stops the set in order (permit revoked, managed processes
+//! deactivated, SIGTERM last-to-first, SIGKILL after `stop_timeout_ms`). SIGKILL of the supervisor,
+//! or its crash, leaves the set running; the next supervisor adopts it.
+
+mod ipc;
+pub mod procs;
+mod step;
+mod wait_loop;
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::Parser;
+use shm_types::ProcessState;
+use stair_config::ConfigDir;
+use stair_config::ipc::IpcConfig;
+use stair_config::processes::ProcessSet;
+use stair_runtime::{Runtime, RuntimeOptions, clock};
+use tracing::info;
+
+pub use step::{ChildEnv, Shell, restart_counter};
+
+/// The supervisor's node and heartbeat name.
+pub const NAME: &str = "supervisor";
+
+/// Set to 1 for every process when the set runs against the simulator (`--sim`).
+pub const SIM_ENV: &str = "STAIR_SIM";
+
+/// Command line of the `supervisor` binary.
+#[derive(Debug, Parser)]
+#[command(name = "supervisor", about = "Start and watch the stair-climbing process set")]
+pub struct Args {
+    /// Configuration directory (default: $STAIR_CONFIG_DIR, else the nearest config/).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The set runs against the simulator: every process gets STAIR_SIM=1 (also set by
+    /// STAIR_SIM=1 in the supervisor's own environment).
+    #[arg(long)]
+    pub sim: bool,
+}
 
 /// Entry point of the `supervisor` binary.
-pub fn main() -> std::process::ExitCode {
-    eprintln!("supervisor: the shell is not implemented yet");
-    std::process::ExitCode::FAILURE
+pub fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("STAIR_LOG").unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
+    match run(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Supervise the set until SIGINT/SIGTERM, then stop it.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let dir = ConfigDir::discover(args.config.as_deref())?;
+    let ipc_cfg = IpcConfig::load(&dir)?;
+    let set: ProcessSet = dir.load("processes.toml")?;
+    let sim = args.sim || std::env::var(SIM_ENV).is_ok_and(|v| v == "1");
+    let iox = stair_runtime::iceoryx::iceoryx2_config(&ipc_cfg)?;
+    let prefix = ipc_cfg.prefix.clone();
+
+    let (nodes, _) = ipc::scan_nodes(&iox);
+    if let Some(other) = nodes
+        .iter()
+        .find(|n| n.alive && n.name == NAME && n.pid != std::process::id() && procs::is_alive(n.pid))
+    {
+        anyhow::bail!(
+            "another supervisor (pid {}) runs in namespace {prefix:?}; not starting a second one",
+            other.pid
+        );
+    }
+
+    let rt = Runtime::start(NAME, &ipc_cfg, RuntimeOptions::for_process(&set, NAME))?;
+    let _services = ipc::create_services(&rt).context("creating the set's services")?;
+    let ports = ipc::Ports::open(&rt)?;
+    let config_dir = std::fs::canonicalize(dir.root()).unwrap_or_else(|_| dir.root().to_path_buf());
+    let env = ChildEnv {
+        prefix: prefix.clone(),
+        config_dir: config_dir.to_string_lossy().into_owned(),
+        sim,
+    };
+    let mut shell = Shell::new(&set, env, iox, clock::monotonic_ns());
+    shell.register_counters(&rt);
+    shell.adopt_running();
+    rt.set_state(ProcessState::ACTIVE);
+    info!(
+        namespace = prefix,
+        processes = set.processes.len(),
+        sim,
+        config = %config_dir.display(),
+        "supervising"
+    );
+    if sim {
+        info!("simulation mode: every process gets {SIM_ENV}=1 (the simulator itself is not started yet)");
+    }
+
+    let tick = Duration::from_millis(set.supervisor.tick_period_ms);
+    wait_loop::run_until_terminated(&rt, &[&ports.heartbeats, &ports.responses], tick, |timer| {
+        shell.step(&rt, &ports, timer)
+    })?;
+    info!("termination requested: stopping the set");
+    shell.shutdown(&rt, &ports, Duration::from_millis(set.supervisor.stop_timeout_ms));
+    info!("set stopped");
+    Ok(())
 }

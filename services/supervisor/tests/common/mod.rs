@@ -24,6 +24,7 @@ lock_memory = false
 [supervisor]
 tick_period_ms = 10
 startup_timeout_ms = 1000
+node_scan_period_ms = 100
 adopt_window_ms = 100
 lifecycle_retry_ms = 100
 stop_timeout_ms = 1000

@@ -1,0 +1,423 @@
+//! One wake-up of the supervisor: take in what happened, let the decisions decide, carry them out.
+
+use std::collections::BTreeMap;
+
+use iceoryx2::config::Config;
+use shm_types::{FixedName, LifecycleRequest, Message, ProcessState};
+use stair_config::processes::ProcessSet;
+use stair_runtime::{Runtime, Stamp, clock};
+use tracing::{error, info, warn};
+
+use super::ipc::{self, Ports};
+use super::procs;
+use crate::{Action, Ended, Event, ProcId, Report, Supervisor};
+
+/// The environment every process of the set is started with.
+#[derive(Debug, Clone)]
+pub struct ChildEnv {
+    pub prefix: String,
+    pub config_dir: String,
+    pub sim: bool,
+}
+
+/// Counters of the supervisor's heartbeat besides `restart:<process>`.
+const COUNTERS: [&str; 5] = [
+    "adopted",
+    "gave_up",
+    "dead_nodes_cleaned",
+    "lifecycle_retries",
+    "permit_revocations",
+];
+
+/// The supervisor's mutable state between wake-ups.
+#[derive(Debug)]
+pub struct Shell {
+    pub core: Supervisor,
+    set: ProcessSet,
+    env: ChildEnv,
+    iox: Config,
+    /// Our own children (reaped with waitpid): pid -> process.
+    children: BTreeMap<u32, ProcId>,
+    node_scan_period_ns: u64,
+    next_node_scan: u64,
+}
+
+impl Shell {
+    pub fn new(set: &ProcessSet, env: ChildEnv, iox: Config, now_ns: u64) -> Self {
+        Self {
+            core: Supervisor::new(set, now_ns),
+            set: set.clone(),
+            env,
+            iox,
+            children: BTreeMap::new(),
+            node_scan_period_ns: set.supervisor.node_scan_period_ms * 1_000_000,
+            next_node_scan: now_ns,
+        }
+    }
+
+    /// Create the heartbeat counters up front, restarts first: a heartbeat has room for a fixed
+    /// number, and `stairctl status` reads `restart:<process>`.
+    pub fn register_counters(&self, rt: &Runtime) {
+        let mut t = rt.telemetry();
+        for id in self.core.ids() {
+            t.count(&restart_counter(self.core.name(id)), 0);
+        }
+        for c in COUNTERS {
+            t.count(c, 0);
+        }
+    }
+
+    /// Adopt the instances of a set still running in this namespace: alive iceoryx2 nodes with the
+    /// set's names (pid from the node's details), then processes started with the set's
+    /// environment that have no node yet.
+    pub fn adopt_running(&mut self) {
+        let now = clock::monotonic_ns();
+        let (nodes, _) = ipc::scan_nodes(&self.iox);
+        for n in nodes.iter().filter(|n| n.alive && procs::is_alive(n.pid)) {
+            if let Some(id) = self.core.id_of(&n.name) {
+                self.core.on_event(now, Event::Adopt { id, pid: n.pid });
+            }
+        }
+        let names: Vec<&str> = self.set.processes.iter().map(|p| p.name.as_str()).collect();
+        for (name, pids) in procs::scan_environments(&self.env.prefix, &names) {
+            let id = self.core.id_of(&name).expect("scanned for the set's names");
+            for pid in pids {
+                self.core.on_event(now, Event::Adopt { id, pid });
+            }
+        }
+    }
+
+    /// Handle one wake-up. Timer wake-ups also reap children and check adopted instances; the
+    /// decisions follow at once (a revocation must not wait), and only then come the node scan and
+    /// the dead nodes' cleanup, which takes tens of milliseconds for a process with many ports.
+    pub fn step(&mut self, rt: &Runtime, ports: &Ports, timer: bool) {
+        let now = clock::monotonic_ns();
+        self.drain(ports, now);
+        let death = timer && self.reap(now);
+        let actions = self.core.tick(now);
+        self.execute(rt, ports, actions);
+        if death || (timer && now >= self.next_node_scan) {
+            self.next_node_scan = now + self.node_scan_period_ns;
+            self.scan_nodes(rt, clock::monotonic_ns());
+            let now = clock::monotonic_ns();
+            let actions = self.core.tick(now);
+            self.execute(rt, ports, actions);
+        }
+    }
+
+    fn drain(&mut self, ports: &Ports, now: u64) {
+        let mut failures = Vec::new();
+        loop {
+            match ports.heartbeats.receive() {
+                Ok(Some(hb)) => {
+                    if let Some(id) = self.core.id_of(hb.process.as_str()) {
+                        let e = Event::Heartbeat {
+                            id,
+                            pid: hb.pid,
+                            state: hb.state,
+                            core_mask: hb.core_mask,
+                            at_ns: hb.header().published_ns,
+                        };
+                        self.core.on_event(now, e);
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    failures.push(e);
+                    break;
+                }
+            }
+        }
+        loop {
+            match ports.responses.receive() {
+                Ok(Some(r)) => {
+                    if let Some(id) = self.core.id_of(r.process.as_str()) {
+                        let e = Event::Answer {
+                            id,
+                            request_id: r.request_id,
+                            state: r.state,
+                            accepted: r.accepted == 1,
+                            at_ns: r.header().published_ns,
+                        };
+                        self.core.on_event(now, e);
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    failures.push(e);
+                    break;
+                }
+            }
+        }
+        loop {
+            match ports.attitude.receive() {
+                Ok(Some(a)) => {
+                    let e = Event::Attitude {
+                        status: a.status,
+                        at_ns: a.header().published_ns,
+                    };
+                    self.core.on_event(now, e);
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    failures.push(e);
+                    break;
+                }
+            }
+        }
+        for e in failures {
+            warn!("{e}");
+        }
+    }
+
+    /// Reap our children and check adopted instances with kill(pid, 0) (not our children: no
+    /// waitpid for them). True when an instance of the set ended.
+    fn reap(&mut self, now: u64) -> bool {
+        let mut ended = false;
+        for (pid, how) in procs::reap() {
+            if let Some(id) = self.children.remove(&pid) {
+                ended = true;
+                self.core.on_event(now, Event::Ended { id, pid, how });
+            }
+        }
+        for (id, pid, _) in self.core.watched() {
+            if !self.children.contains_key(&pid) && !procs::is_alive(pid) {
+                ended = true;
+                self.core.on_event(
+                    now,
+                    Event::Ended {
+                        id,
+                        pid,
+                        how: Ended::Vanished,
+                    },
+                );
+            }
+        }
+        ended
+    }
+
+    /// Remove the stale resources of dead iceoryx2 nodes (so a restarted process finds its slots
+    /// free); a dead node of an adopted instance is one more sign of its death.
+    fn scan_nodes(&mut self, rt: &Runtime, now: u64) {
+        let (nodes, cleaned) = ipc::scan_nodes(&self.iox);
+        if cleaned > 0 {
+            rt.telemetry().count("dead_nodes_cleaned", cleaned);
+        }
+        for n in nodes.iter().filter(|n| !n.alive) {
+            let Some(id) = self.core.id_of(&n.name) else {
+                continue;
+            };
+            info!(process = %n.name, pid = n.pid, "dead iceoryx2 node cleaned up");
+            if !self.children.contains_key(&n.pid) && self.core.watched().iter().any(|w| w.1 == n.pid) {
+                self.core.on_event(
+                    now,
+                    Event::Ended {
+                        id,
+                        pid: n.pid,
+                        how: Ended::Vanished,
+                    },
+                );
+            }
+        }
+    }
+
+    pub fn execute(&mut self, rt: &Runtime, ports: &Ports, actions: Vec<Action>) {
+        for a in actions {
+            let now = clock::monotonic_ns();
+            match a {
+                Action::Start { id, restart } => {
+                    if restart {
+                        rt.telemetry().count(&restart_counter(self.core.name(id)), 1);
+                    }
+                    self.start(rt, id, now);
+                }
+                Action::Kill { id, pid } => {
+                    warn!(process = self.core.name(id), pid, "SIGKILL");
+                    procs::signal(pid, libc::SIGKILL);
+                }
+                Action::Request {
+                    id,
+                    request_id,
+                    command,
+                    retry,
+                } => {
+                    if retry {
+                        rt.telemetry().count("lifecycle_retries", 1);
+                    }
+                    let mut r = LifecycleRequest::zeroed();
+                    r.target = FixedName::new(self.core.name(id));
+                    r.request_id = request_id;
+                    r.command = command;
+                    if let Err(e) = ports.requests.send(Stamp::sensor(now), &r) {
+                        warn!("{e}");
+                    }
+                }
+                Action::Permit(p) => {
+                    if let Err(e) = ports.permit.send(Stamp::sensor(now), &p) {
+                        error!("{e}");
+                    }
+                }
+                Action::Report(r) => self.report(rt, r),
+            }
+        }
+    }
+
+    fn start(&mut self, rt: &Runtime, id: ProcId, now: u64) {
+        // Free the slots a dead predecessor still holds (one publisher on control/tracks).
+        rt.node().try_cleanup_dead_nodes();
+        let spec = &self.set.processes[id.0];
+        let Some(exe) = procs::locate(&spec.executable) else {
+            error!(
+                process = spec.name,
+                "executable {:?} not found beside the supervisor or on PATH", spec.executable
+            );
+            self.core.on_event(now, Event::SpawnFailed { id });
+            return;
+        };
+        let mut env = vec![
+            (stair_runtime::lifecycle::PROCESS_NAME_ENV, spec.name.as_str()),
+            (stair_config::ipc::PREFIX_ENV, self.env.prefix.as_str()),
+            (stair_config::locate::CONFIG_DIR_ENV, self.env.config_dir.as_str()),
+        ];
+        if self.env.sim {
+            env.push((super::SIM_ENV, "1"));
+        }
+        match procs::spawn(&exe, &spec.args, &env) {
+            Ok(pid) => {
+                info!(process = spec.name, pid, exe = %exe.display(), "started");
+                self.children.insert(pid, id);
+                self.core.on_event(now, Event::Spawned { id, pid });
+            }
+            Err(e) => {
+                error!(process = spec.name, exe = %exe.display(), "cannot start: {e}");
+                self.core.on_event(now, Event::SpawnFailed { id });
+            }
+        }
+    }
+
+    fn report(&self, rt: &Runtime, r: Report) {
+        let name = |id: ProcId| self.core.name(id);
+        match r {
+            Report::Up {
+                id,
+                pid,
+                core_mask,
+                startup_ns,
+            } => {
+                let cores: Vec<usize> = (0..64).filter(|c| core_mask & (1 << c) != 0).collect();
+                let configured = &self.set.processes[id.0].cores;
+                info!(
+                    process = name(id),
+                    pid,
+                    ?cores,
+                    startup_ms = startup_ns as f64 / 1e6,
+                    "up"
+                );
+                if cores != *configured {
+                    warn!(
+                        process = name(id),
+                        ?cores,
+                        ?configured,
+                        "not pinned as configured"
+                    );
+                }
+            }
+            Report::Adopted { id, pid } => {
+                rt.telemetry().count("adopted", 1);
+                info!(process = name(id), pid, "adopted a running instance");
+            }
+            Report::Ended { id, pid, how } => {
+                if how.is_failure() {
+                    warn!(process = name(id), pid, ?how, "ended");
+                } else {
+                    info!(process = name(id), pid, "exited cleanly");
+                }
+            }
+            Report::Hung { id, pid, silent_ns } => error!(
+                process = name(id),
+                pid,
+                silent_ms = silent_ns as f64 / 1e6,
+                "hung: no heartbeat within its deadline; killing it"
+            ),
+            Report::RestartScheduled { id, delay_ns, count } => info!(
+                process = name(id),
+                delay_ms = delay_ns as f64 / 1e6,
+                restart_in_window = count,
+                "restart scheduled"
+            ),
+            Report::GaveUp { id, restarts } => {
+                rt.telemetry().count("gave_up", 1);
+                rt.set_state(ProcessState::DEGRADED);
+                error!(
+                    process = name(id),
+                    restarts, "restarted too often within the window: giving up on it"
+                );
+            }
+            Report::Finished { id, how } => info!(process = name(id), ?how, "ended; not restarted by policy"),
+            Report::Foreign { id, pid } => warn!(
+                process = name(id),
+                pid, "another instance is running that this supervisor did not start"
+            ),
+            Report::EstimatorOk(ok) => info!(ok, "estimator attitude status"),
+            Report::EstimatorLost { not_ok_ns } => error!(
+                not_ok_ms = not_ok_ns as f64 / 1e6,
+                "estimator lost (attitude not OK): controller deactivated, restarting the estimator"
+            ),
+            Report::Refused { id, command, state } => warn!(
+                process = name(id),
+                command = command.0,
+                state = state.name(),
+                "lifecycle request refused"
+            ),
+            Report::Permit { granted } => {
+                if !granted {
+                    rt.telemetry().count("permit_revocations", 1);
+                }
+                info!(granted, "drive permit");
+            }
+        }
+    }
+
+    /// Stop the set: revoke the permit, deactivate, SIGTERM every instance (last in the set first),
+    /// SIGKILL what is still running after `timeout`.
+    pub fn shutdown(&mut self, rt: &Runtime, ports: &Ports, timeout: std::time::Duration) {
+        rt.set_state(ProcessState::STOPPING);
+        let actions = self.core.shutdown(clock::monotonic_ns());
+        self.execute(rt, ports, actions);
+        let _ = rt.publish_heartbeat();
+        for (_, pid, _) in self.core.watched().into_iter().rev() {
+            procs::signal(pid, libc::SIGTERM);
+            procs::signal(pid, libc::SIGCONT);
+        }
+        if !self.wait_for_all(rt, ports, timeout) {
+            for (id, pid, _) in self.core.watched() {
+                warn!(process = self.core.name(id), pid, "did not stop in time: SIGKILL");
+                procs::signal(pid, libc::SIGKILL);
+            }
+            self.wait_for_all(rt, ports, std::time::Duration::from_secs(1));
+        }
+    }
+
+    fn wait_for_all(&mut self, rt: &Runtime, ports: &Ports, timeout: std::time::Duration) -> bool {
+        let end = std::time::Instant::now() + timeout;
+        loop {
+            let now = clock::monotonic_ns();
+            self.reap(now);
+            self.scan_nodes(rt, now);
+            let actions = self.core.tick(now);
+            self.execute(rt, ports, actions);
+            if self.core.watched().is_empty() {
+                return true;
+            }
+            if std::time::Instant::now() >= end {
+                return false;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+    }
+}
+
+/// The heartbeat counter `stairctl status` reads a process's restarts from.
+pub fn restart_counter(process: &str) -> String {
+    format!("restart:{process}")
+}
