@@ -287,3 +287,74 @@ fn the_laser_process_publishes_scans_from_the_emulated_lms200_over_a_pty() {
         telegrams >= 3
     }));
 }
+
+/// `stairctl` from this test's target directory (built first if missing).
+fn stairctl_exe() -> PathBuf {
+    let profile_dir = std::env::current_exe()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    let exe = profile_dir.join("stairctl");
+    if !exe.exists() {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut c = std::process::Command::new(cargo);
+        c.args(["build", "-p", "stairctl", "--bin", "stairctl"]);
+        if profile_dir.ends_with("release") {
+            c.arg("--release");
+        }
+        assert!(
+            c.status().expect("cargo runs").success(),
+            "building stairctl failed"
+        );
+    }
+    exe
+}
+
+#[test]
+fn stairctl_probe_brings_up_the_emulated_devices_and_prints_samples_and_counters() {
+    use stairsim::devices::tcm2::{Tcm2Device, Tcm2Input, Tcm2Params};
+    let mut lms = Lms200Device::new();
+    lms.set_input(LaserInput {
+        ranges_mm: (0..361).map(|i| 3000 + i as u16).collect(),
+        resolution_cdeg: 50,
+    });
+    let laser = PtyDevice::spawn(lms, 21).unwrap();
+    let out = std::process::Command::new(stairctl_exe())
+        .args(["probe", "lms200", "--count", "2", "--json", "--device"])
+        .arg(laser.path())
+        .env("STAIR_CONFIG_DIR", config_dir().root())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains("\"device\": \"lms200\"") && text.contains("\"baud\": 38400"),
+        "{text}"
+    );
+    assert!(
+        text.contains("3000") && text.contains("3360"),
+        "every range in mm"
+    );
+    assert!(text.contains("\"checksum_errors\": 0"), "{text}");
+
+    let mut tcm = Tcm2Device::new(Tcm2Params::default());
+    tcm.set_input(Tcm2Input {
+        pitch_deg: 12.5,
+        roll_deg: -2.0,
+        ..Tcm2Input::default()
+    });
+    let tilt = PtyDevice::spawn(tcm, 22).unwrap();
+    let out = std::process::Command::new(stairctl_exe())
+        .args(["probe", "tcm2", "--count", "3", "--device"])
+        .arg(tilt.path())
+        .env("STAIR_CONFIG_DIR", config_dir().root())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(text.matches("\"pitch_deg\":12.5").count(), 3, "{text}");
+    assert!(text.contains("counters:"), "{text}");
+}

@@ -14,6 +14,8 @@ pub enum Command {
     Status(status::Args),
     /// Latency histograms of the running set, merged from the live snapshots.
     Latency(latency::Args),
+    /// Bring up a serial device (LMS-200, TCM2) as the driver does; print samples and counters.
+    Probe(probe::Args),
     /// Replay recorded sensor logs through the perception and estimation libraries.
     #[command(subcommand)]
     Replay(replay::ReplayTarget),
@@ -25,6 +27,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Bench(t) => bench::run(t),
         Command::Status(a) => status::run(a),
         Command::Latency(a) => latency::run(a),
+        Command::Probe(a) => probe::run(a),
         Command::Replay(t) => replay::run(t),
     }
 }
@@ -33,5 +36,6 @@ mod bench;
 mod check_config;
 mod latency;
 mod observe;
+mod probe;
 mod replay;
 mod status;
