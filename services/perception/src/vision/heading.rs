@@ -127,6 +127,13 @@ pub fn judge(edges: &mut [StairEdge], camera: &CameraModel, params: &VisionParam
 /// edge extends beyond the wall. So the wall is the outermost lateral position shared by at least
 /// `min_wall_contacts` end points (within `wall_cluster_m`), and closer than
 /// `min_wall_distance_m` (inside the robot's own width) it cannot be a wall.
+///
+/// When the wall itself is out of view (the robot near the other wall, or turned away), the
+/// unclipped end points are all edges broken off inside, and several of them can agree by chance;
+/// but then edges clipped by the image border reach further out than that "wall". So a wall is
+/// reported only if no used edge, clipped or not, reaches beyond it by more than twice the
+/// cluster width (found on the simulator's frames: without this check a chance cluster of broken
+/// edges was taken for the far wall in about one frame in six).
 fn wall_distances(
     edges: &[StairEdge],
     heading: f64,
@@ -145,24 +152,29 @@ fn wall_distances(
     let lateral = |p: [f64; 2]| camera.to_body_plane(p[0], p[1]).map(|(x, y)| x * lx + y * ly);
     let mut lefts: Vec<f64> = Vec::new();
     let mut rights: Vec<f64> = Vec::new();
+    // How far out any used edge reaches on each side, clipped end points included.
+    let (mut reach_left, mut reach_right) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     for e in edges.iter().filter(|e| e.used) {
-        if inside(e.start)
-            && let Some(d) = lateral(e.start)
-            && d > 0.0
-        {
-            lefts.push(d);
+        if let Some(d) = lateral(e.start) {
+            reach_left = reach_left.max(d);
+            if inside(e.start) && d > 0.0 {
+                lefts.push(d);
+            }
         }
-        if inside(e.end)
-            && let Some(d) = lateral(e.end)
-            && d < 0.0
-        {
-            rights.push(-d);
+        if let Some(d) = lateral(e.end) {
+            reach_right = reach_right.max(-d);
+            if inside(e.end) && d < 0.0 {
+                rights.push(-d);
+            }
         }
     }
     lefts.retain(|&d| d >= params.min_wall_distance_m);
     rights.retain(|&d| d >= params.min_wall_distance_m);
-    let wall = |v: &[f64]| outermost_shared(v, params.wall_cluster_m, params.min_wall_contacts);
-    (wall(&lefts), wall(&rights))
+    let tol = params.wall_cluster_m;
+    let wall = |v: &[f64], reach: f64| {
+        outermost_shared(v, tol, params.min_wall_contacts).filter(|&w| reach <= w + 2.0 * tol)
+    };
+    (wall(&lefts, reach_left), wall(&rights, reach_right))
 }
 
 /// The mean of the outermost group of at least `min_support` values within `tol` of one of them.
@@ -190,5 +202,64 @@ mod tests {
         assert!((d - 0.65).abs() < 0.002, "{d}");
         assert!(outermost_shared(&[0.2, 0.5], 0.03, 2).is_none());
         assert!(outermost_shared(&[], 0.03, 1).is_none());
+    }
+
+    fn shipped() -> (CameraModel, VisionParams) {
+        let dir = stair_config::ConfigDir::at(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config"));
+        let robot: stair_config::robot::RobotModel = dir.load("robot.toml").unwrap();
+        let p: crate::PerceptionParams = dir.load(crate::PerceptionParams::FILE).unwrap();
+        (CameraModel::from_robot(&robot.sensors.camera), p.vision)
+    }
+
+    /// A used stair edge between two body-plane points (x forward, y left, from the robot's centre).
+    fn edge(camera: &CameraModel, left: [f64; 2], right: [f64; 2]) -> StairEdge {
+        let a = camera.project([left[0], left[1], 0.0]).unwrap();
+        let b = camera.project([right[0], right[1], 0.0]).unwrap();
+        StairEdge {
+            start: [a.0, a.1],
+            end: [b.0, b.1],
+            slope: (b.1 - a.1) / (b.0 - a.0),
+            v_at_centre: a.1,
+            heading_rad: 0.0,
+            sigma: 1.0,
+            horizontal_length_px: b.0 - a.0,
+            rms_px: 0.1,
+            pixels: 100,
+            used: true,
+        }
+    }
+
+    #[test]
+    fn a_chance_cluster_of_broken_edges_is_not_a_wall_when_other_edges_reach_beyond_it() {
+        let (cam, p) = shipped();
+        let tol = p.wall_cluster_m;
+        // Edges at 1.0 .. 1.6 m ahead, all ending on the right at a wall 0.6 m away, and broken
+        // off on the left at 0.3 m (within the cluster width of one another).
+        let mut edges: Vec<StairEdge> = (0..4)
+            .map(|k| {
+                let x = 1.0 + 0.2 * k as f64;
+                edge(&cam, [x, 0.3 + 0.2 * tol * k as f64 / 4.0], [x, -0.6])
+            })
+            .collect();
+        let (l, r) = wall_distances(&edges, 0.0, &cam, &p);
+        assert!((r.unwrap() - 0.6).abs() < 1e-6, "{r:?}");
+        assert!(
+            (l.unwrap() - 0.3).abs() < tol,
+            "without other evidence the cluster is the wall"
+        );
+        // A farther edge runs out of the image on the left, far beyond 0.3 m: the left wall is
+        // out of view, and the broken ends are not it.
+        let (u_border, v) = (0.0, edges[3].start[1] - 15.0);
+        let (x, y) = cam.to_body_plane(u_border + 1.0, v).unwrap();
+        assert!(y > 0.3 + 2.0 * tol, "the clipped edge reaches {y} m");
+        let mut clipped = edge(&cam, [x, y], [x, -0.6]);
+        clipped.start = [u_border + 1.0, v];
+        edges.push(clipped);
+        let (l, r) = wall_distances(&edges, 0.0, &cam, &p);
+        assert_eq!(l, None, "no left wall in view");
+        assert!(
+            (r.unwrap() - 0.6).abs() < 1e-6,
+            "the right wall is unaffected: {r:?}"
+        );
     }
 }
