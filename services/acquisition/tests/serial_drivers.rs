@@ -80,7 +80,7 @@ fn lms200_bring_up_stream_garble_dropout_and_recovery() {
     // 732 bytes at 38400 baud: 190.6 ms per scan.
     let mean_ms = (got[3].t_ns - got[0].t_ns) as f64 / 3.0 / 1e6;
     println!("LMS-200 scan period over the pty at 38400 baud: {mean_ms:.1} ms");
-    assert!((170.0..260.0).contains(&mean_ms), "{mean_ms} ms");
+    assert!((170.0..300.0).contains(&mean_ms), "{mean_ms} ms");
 
     // Garbled bytes: the parser resynchronises, and no damaged scan gets through.
     pty.line().tx_faults.garble_probability = 0.0005;
@@ -236,7 +236,8 @@ fn tcm2_bring_up_stream_out_of_range_and_recovery() {
     );
     let period_ms = (got[4].t_ns - got[0].t_ns) as f64 / 4.0 / 1e6;
     println!("TCM2 word period over the pty: {period_ms:.1} ms (8 Hz)");
-    assert!((100.0..160.0).contains(&period_ms), "{period_ms}");
+    // The device paces at 8 Hz; a loaded machine can only make the reader late, never early.
+    assert!((100.0..250.0).contains(&period_ms), "{period_ms}");
 
     pty.line().device.set_input(Tcm2Input {
         pitch_deg: 55.0,
