@@ -14,6 +14,10 @@ pub enum Command {
     Status(status::Args),
     /// Latency histograms of the running set, merged from the live snapshots.
     Latency(latency::Args),
+    /// Run the supervisor (and through it the whole set) in the foreground until Ctrl-C.
+    Up(up::Args),
+    /// Inject a process fault into the running set: kill, stop or continue one process.
+    Fault(fault::Args),
     /// Bring up a serial device (LMS-200, TCM2) as the driver does; print samples and counters.
     Probe(probe::Args),
     /// Replay recorded sensor logs through the perception and estimation libraries.
@@ -27,6 +31,8 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Bench(t) => bench::run(t),
         Command::Status(a) => status::run(a),
         Command::Latency(a) => latency::run(a),
+        Command::Up(a) => up::run(a),
+        Command::Fault(a) => fault::run(a),
         Command::Probe(a) => probe::run(a),
         Command::Replay(t) => replay::run(t),
     }
@@ -34,8 +40,10 @@ pub fn run(command: Command) -> anyhow::Result<()> {
 
 mod bench;
 mod check_config;
+mod fault;
 mod latency;
 mod observe;
 mod probe;
 mod replay;
 mod status;
+mod up;
