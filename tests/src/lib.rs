@@ -14,6 +14,26 @@ pub fn config_dir() -> ConfigDir {
     ConfigDir::at(Path::new(env!("CARGO_MANIFEST_DIR")).join("../config"))
 }
 
+/// A binary of the workspace, built beside the test executables.
+///
+/// `cargo test --workspace` builds every package's binaries before any test runs (each service
+/// package has integration tests, and cargo builds a package's binaries for those), so the process
+/// set is found in the target directory next to `deps/`.
+pub fn binary(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>/deps/<test>");
+    let path = dir.join(name);
+    assert!(
+        path.is_file(),
+        "{} is missing: run `cargo test --workspace` (or `cargo build`) so every binary is built",
+        path.display()
+    );
+    path
+}
+
 /// A private iceoryx2 namespace (prefix) and the processes started in it.
 ///
 /// Dropping it kills every child still running, reaps it, and removes the namespace's shared memory,

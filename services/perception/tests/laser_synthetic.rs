@@ -173,6 +173,42 @@ fn the_top_wall_counts_for_heading_not_for_distances() {
 }
 
 #[test]
+fn the_wall_ahead_is_measured_along_the_flight() {
+    let well = Stairwell {
+        top_wall_x_m: Some(3.0),
+        ..Stairwell::paper()
+    };
+    let mut ex = extractor();
+    let geometry = *ex.geometry();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    for h in [-20.0f64, 0.0, 15.0] {
+        let pose = Pose2 {
+            x_m: 1.0,
+            y_m: 0.1,
+            heading_rad: h.to_radians(),
+        };
+        let (ranges, _) = render_scan(&well, pose, &geometry, 361, &ScanNoise::LMS200, &mut rng);
+        let w = ex.observe_seq(&ranges, 2).unwrap();
+        let ahead = w.wall_ahead_m().expect("the top wall is in view");
+        assert!(
+            (ahead - 2.0).abs() < 0.03,
+            "heading {h}: wall ahead {ahead} m, want 2.0 m"
+        );
+    }
+    let no_top = Stairwell {
+        top_wall_x_m: None,
+        ..Stairwell::paper()
+    };
+    let pose = Pose2 {
+        x_m: 1.0,
+        y_m: 0.0,
+        heading_rad: 0.0,
+    };
+    let (ranges, _) = render_scan(&no_top, pose, &geometry, 361, &ScanNoise::LMS200, &mut rng);
+    assert_eq!(ex.observe_seq(&ranges, 3).unwrap().wall_ahead_m(), None);
+}
+
+#[test]
 fn headings_near_plus_minus_45_average_correctly() {
     // At 44.5 deg the side walls imply +44.5 but noise spreads segments across the wrap at +-45:
     // the circular mean must stay near +-45, never collapse towards 0.

@@ -28,3 +28,13 @@ pub use lifecycle::{LifecycleEndpoint, Transition, process_name};
 pub use port::{Input, Loan, Publisher, Received, Stamp, Subscriber};
 pub use runtime::{Runtime, RuntimeOptions};
 pub use telemetry::{HistogramId, LatencySummary, Telemetry};
+
+/// Log to stderr with the filter in `$STAIR_LOG` (tracing syntax, default `info`), the same way in
+/// every process so the supervisor's captured output reads alike.
+pub fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_env("STAIR_LOG").unwrap_or_else(|_| "info".into());
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}

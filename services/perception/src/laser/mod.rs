@@ -137,6 +137,22 @@ impl LaserWalls {
             _ => None,
         }
     }
+
+    /// Distance from the robot's centre to the nearest wall across the flight ahead of it (the wall at
+    /// the top), measured along the flight: what the climb sequencer slows down for.
+    pub fn wall_ahead_m(&self) -> Option<f64> {
+        // The flight's direction in the robot frame is -heading.
+        let (sin, cos) = (-self.heading_rad).sin_cos();
+        self.segments
+            .iter()
+            .filter(|s| s.role == WallRole::Across)
+            .map(|s| {
+                let mid = [(s.start[0] + s.end[0]) / 2.0, (s.start[1] + s.end[1]) / 2.0];
+                mid[0] * cos + mid[1] * sin
+            })
+            .filter(|d| *d > 0.0)
+            .min_by(f64::total_cmp)
+    }
 }
 
 /// Why a scan gave no observation.
