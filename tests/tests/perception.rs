@@ -10,7 +10,7 @@ use perception::synth::scan::{Pose2, ScanNoise, Stairwell, render_scan};
 use perception::vision::CameraModel;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use shm_types::{CameraFrame, LaserScan, Message, ObservationStatus, topics};
+use shm_types::{LaserScan, Message, ObservationStatus, topics};
 use stair_config::robot::RobotModel;
 use stair_runtime::{Runtime, RuntimeOptions, Stamp, clock};
 use system_tests::{Namespace, binary, config_dir, eventually};
