@@ -28,10 +28,16 @@ pub struct Qos {
 }
 
 impl Qos {
-    /// A sensor stream: one publisher, a few readers, no history (old sensor data is worthless).
+    /// A sensor stream: one publisher (and a spare slot, see below), a few readers, no history (old
+    /// sensor data is worthless).
+    ///
+    /// The spare publisher slot is for restarts: a publisher killed with SIGKILL keeps its slot until
+    /// its node is cleaned up, and with a single slot the restarted publisher's samples were seen to
+    /// reach existing subscribers only after a delay of about a second (measured in
+    /// tests/tests/estimator.rs); with a spare they flow at once.
     pub const fn sensor(buffer: usize) -> Self {
         Self {
-            max_publishers: 1,
+            max_publishers: 2,
             max_subscribers: 6,
             max_nodes: 12,
             subscriber_buffer: buffer,
@@ -123,8 +129,16 @@ pub const CAN_BUS: Topic<CanFrame> = Topic::new(
 pub const LASER_WALLS: Topic<LaserWalls> = Topic::new("perception/laser", Qos::sensor(4));
 pub const VISION_EDGES: Topic<VisionEdges> = Topic::new("perception/vision", Qos::sensor(4));
 pub const ATTITUDE: Topic<AttitudeEstimate> = Topic::new("estimator/attitude", Qos::state(4));
-/// Exactly one publisher may exist: the controller.
-pub const TRACK_COMMAND: Topic<TrackCommand> = Topic::new("control/tracks", Qos::sensor(4));
+/// Exactly one publisher may exist: the controller. No spare slot here, by design: a stray process
+/// must never be able to command the tracks, and the gate holds zero while a restarted controller
+/// reconnects.
+pub const TRACK_COMMAND: Topic<TrackCommand> = Topic::new(
+    "control/tracks",
+    Qos {
+        max_publishers: 1,
+        ..Qos::sensor(4)
+    },
+);
 pub const DRIVE_PERMIT: Topic<DrivePermit> = Topic::new("supervisor/permit", Qos::state(2));
 pub const HEARTBEAT: Topic<Heartbeat> = Topic::new("system/heartbeat", Qos::system(64));
 pub const LATENCY: Topic<LatencySnapshot> = Topic::new("system/latency", Qos::system(128));

@@ -21,7 +21,20 @@ pub struct EstimatorParams {
     pub heading: HeadingParams,
     pub history: HistoryParams,
     pub health: HealthParams,
+    pub process: ProcessParams,
     pub replay: ReplayParams,
+}
+
+/// The estimator process (src/main.rs): how the robot's sensor messages are fused.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProcessParams {
+    /// 1-σ of the TCM2's pitch and roll as fused, deg (its data sheet says 0.2; stair contact shakes it).
+    pub tilt_sigma_deg: f64,
+    /// A checkpoint younger than this is resumed after a restart; an older one is not trusted.
+    pub resume_max_age_s: f64,
+    /// The gyro stream silent this long: the estimate is published degraded, coasting.
+    pub gyro_deadline_s: f64,
 }
 
 /// Continuous-time noises the filter assumes (paper eqs. 7 and 9: N_r and N_w).
@@ -229,6 +242,7 @@ impl Validate for EstimatorParams {
         v.section("heading", &self.heading);
         v.section("history", &self.history);
         v.section("health", &self.health);
+        v.section("process", &self.process);
         v.section("replay", &self.replay);
         v.ensure(
             "history.max_lead_s",
@@ -282,6 +296,14 @@ impl Validate for GyroInputParams {
     fn validate(&self, v: &mut Validator) {
         v.range("max_gap_s", self.max_gap_s, 1e-4, 10.0);
         v.range_int("stuck_samples", self.stuck_samples, 3, 100_000);
+    }
+}
+
+impl Validate for ProcessParams {
+    fn validate(&self, v: &mut Validator) {
+        v.range("tilt_sigma_deg", self.tilt_sigma_deg, 0.01, 20.0);
+        v.range("resume_max_age_s", self.resume_max_age_s, 0.0, 60.0);
+        v.range("gyro_deadline_s", self.gyro_deadline_s, 0.001, 1.0);
     }
 }
 

@@ -12,6 +12,7 @@
 //!   ([`realtime`]);
 //! - clean shutdown on SIGINT/SIGTERM (iceoryx2's signal handling ends the WaitSet).
 
+pub mod checkpoint;
 pub mod clock;
 mod error;
 pub mod event_loop;

@@ -1,0 +1,236 @@
+//! The estimator process: gyro, tilt and heading observations in, the attitude estimate out at the
+//! gyro rate, the filter's state checkpointed in shared memory every cycle.
+//!
+//! Managed by the supervisor: it runs the filter from start-up (so it converges while waiting),
+//! publishes only while ACTIVE, and a restarted estimator resumes from the last checkpoint when it is
+//! fresh, instead of converging again.
+
+use std::time::Duration;
+
+use estimator::update::predicted_heading;
+use estimator::{
+    AttitudeFilter, EstimatorParams, FilterSettings, HeadingMeasurement, HeadingModel, HeadingSource,
+    JplQuat, SensorLimits, Status, TiltMeasurement, TiltObservation,
+};
+use shm_types::{
+    EstimatorCheckpoint, EstimatorStatus, GyroSample, LifecycleCommand, Message, ProcessState, topics,
+};
+use stair_config::ConfigDir;
+use stair_config::robot::RobotModel;
+use stair_runtime::checkpoint::CheckpointStore;
+use stair_runtime::lifecycle::{LifecycleEndpoint, Transition, process_name};
+use stair_runtime::{Flow, Runtime, Stamp, Wake, clock};
+
+fn secs(ns: u64) -> f64 {
+    ns as f64 * 1e-9
+}
+
+fn main() -> anyhow::Result<()> {
+    stair_runtime::init_logging();
+    let dir = ConfigDir::discover(None)?;
+    let robot: RobotModel = dir.load("robot.toml")?;
+    let params: EstimatorParams = dir.load("estimator.toml")?;
+    let settings = FilterSettings::new(&params, SensorLimits::from_robot(&robot));
+    let rt = Runtime::from_config(&process_name("estimator"), &dir)?;
+
+    let lifecycle = LifecycleEndpoint::open(&rt)?;
+    let gyro_deadline = Duration::from_secs_f64(params.process.gyro_deadline_s);
+    let gyro = rt.subscriber(&topics::GYRO, Some(gyro_deadline))?;
+    let tilt = rt.subscriber(&topics::TILT, None)?;
+    let laser = rt.subscriber(&topics::LASER_WALLS, None)?;
+    let vision = rt.subscriber(&topics::VISION_EDGES, None)?;
+    let attitude = rt.publisher(&topics::ATTITUDE)?;
+    let mut store = CheckpointStore::open(&rt)?;
+
+    let mut filter = resume(&store.load(), settings, params.process.resume_max_age_s).unwrap_or_else(|| {
+        tracing::info!("no fresh checkpoint: initialising from the first tilt and heading");
+        AttitudeFilter::new(settings)
+    });
+    let tilt_var = params.process.tilt_sigma_deg.to_radians().powi(2);
+    let mut active = false;
+    let mut generation = store.load().generation;
+    rt.set_state(ProcessState::INACTIVE);
+
+    rt.run(&[&lifecycle, &gyro, &tilt, &laser, &vision], &[], |wake| {
+        match wake {
+            Wake::Data(0) => {
+                lifecycle.serve(|cmd| match cmd {
+                    LifecycleCommand::ACTIVATE => {
+                        active = true;
+                        Transition::done(ProcessState::ACTIVE)
+                    }
+                    LifecycleCommand::RESET => {
+                        filter.reset();
+                        active = false;
+                        Transition::done(ProcessState::INACTIVE)
+                    }
+                    // CONFIGURE and DEACTIVATE: keep filtering, stop publishing.
+                    _ => {
+                        active = false;
+                        Transition::done(ProcessState::INACTIVE)
+                    }
+                })?;
+            }
+            Wake::Data(1) => {
+                while let Some(sample) = gyro.receive()? {
+                    if sample.flags & GyroSample::BOARD_FAULT != 0 {
+                        rt.telemetry().reject("gyro_board_fault");
+                        continue;
+                    }
+                    let t = secs(sample.header().acquired_ns);
+                    if let Err(r) = filter.propagate(t, sample.rates_rad_s) {
+                        rt.telemetry().reject(r.name());
+                        continue;
+                    }
+                    let Some(estimate) = filter.estimate() else {
+                        continue;
+                    };
+                    generation += 1;
+                    store.store(&checkpoint(&estimate, sample.header().acquired_ns, generation));
+                    if active {
+                        let msg = message(&estimate, &sample.rates_rad_s);
+                        attitude.send(Stamp::derived_from(sample.header()), &msg)?;
+                    }
+                }
+            }
+            Wake::Data(2) => {
+                while let Some(s) = tilt.receive()? {
+                    if s.valid == 0 {
+                        rt.telemetry().count("tilt_out_of_range", 1);
+                        continue;
+                    }
+                    let m = TiltMeasurement {
+                        t: secs(s.header().acquired_ns),
+                        observation: TiltObservation::Angles {
+                            pitch_rad: s.pitch_rad,
+                            roll_rad: s.roll_rad,
+                            variance_rad2: tilt_var,
+                        },
+                    };
+                    if let Err(r) = filter.update_tilt(&m) {
+                        rt.telemetry().reject(r.name());
+                    }
+                }
+            }
+            Wake::Data(i) => {
+                // Laser walls (3) and vision edges (4): the heading each saw in its body plane, fused at
+                // the time its scan or frame was taken (its processing delay is absorbed by the history).
+                let heading = |h: &shm_types::Header, heading_rad, var, source| HeadingMeasurement {
+                    t: secs(h.acquired_ns),
+                    heading_rad,
+                    variance_rad2: var,
+                    source,
+                    model: HeadingModel::BodyPlane,
+                };
+                let mut fuse = |m: HeadingMeasurement| {
+                    if let Err(r) = filter.update_heading(&m) {
+                        rt.telemetry().reject(r.name());
+                    }
+                };
+                if i == 3 {
+                    while let Some(w) = laser.receive()? {
+                        if w.status.has_heading() {
+                            fuse(heading(
+                                w.header(),
+                                w.heading_rad,
+                                w.heading_var_rad2,
+                                HeadingSource::Laser,
+                            ));
+                        }
+                    }
+                } else {
+                    while let Some(e) = vision.receive()? {
+                        if e.status.has_heading() {
+                            fuse(heading(
+                                e.header(),
+                                e.heading_rad,
+                                e.heading_var_rad2,
+                                HeadingSource::Vision,
+                            ));
+                        }
+                    }
+                }
+            }
+            Wake::Deadline(_) => {
+                // The gyros fell silent: coast (the covariance grows honestly) and say so.
+                filter.coast(secs(clock::monotonic_ns()));
+                rt.telemetry().count("gyro_silent", 1);
+                if active && let Some(estimate) = filter.estimate() {
+                    let mut msg = message(&estimate, &[0.0; 3]);
+                    msg.status = EstimatorStatus::DEGRADED;
+                    let now = clock::monotonic_ns();
+                    attitude.send(Stamp::sensor(now), &msg)?;
+                }
+            }
+            Wake::Timer(_) => {}
+        }
+        Ok(Flow::Continue)
+    })?;
+    Ok(())
+}
+
+/// The published estimate. Its heading is the one perception and the controller mean: measured in
+/// the body plane (parallel to the flight on the stairs), the paper's theta.
+fn message(e: &estimator::AttitudeEstimate, raw_rates: &[f64; 3]) -> shm_types::AttitudeEstimate {
+    let mut m = shm_types::AttitudeEstimate::zeroed();
+    m.q_jpl = [e.q.v.x, e.q.v.y, e.q.v.z, e.q.w];
+    for i in 0..3 {
+        m.gyro_bias_rad_s[i] = e.gyro_bias_rad_s[i];
+        m.rates_rad_s[i] = raw_rates[i] - e.gyro_bias_rad_s[i];
+    }
+    for r in 0..6 {
+        for c in 0..6 {
+            m.covariance[r * 6 + c] = e.covariance[(r, c)];
+        }
+    }
+    m.heading_rad = predicted_heading(&e.q, HeadingModel::BodyPlane).unwrap_or(e.heading_rad);
+    m.pitch_rad = e.pitch_rad;
+    m.roll_rad = e.roll_rad;
+    m.status = match e.status {
+        Status::Initialising => EstimatorStatus::INITIALISING,
+        Status::Ok => EstimatorStatus::OK,
+        Status::Degraded(_) => EstimatorStatus::DEGRADED,
+    };
+    m
+}
+
+fn checkpoint(e: &estimator::AttitudeEstimate, valid_at_ns: u64, generation: u64) -> EstimatorCheckpoint {
+    let mut c = EstimatorCheckpoint::zeroed();
+    c.valid_at_ns = valid_at_ns;
+    c.q_jpl = [e.q.v.x, e.q.v.y, e.q.v.z, e.q.w];
+    for i in 0..3 {
+        c.gyro_bias_rad_s[i] = e.gyro_bias_rad_s[i];
+    }
+    for r in 0..6 {
+        for col in 0..6 {
+            c.covariance[r * 6 + col] = e.covariance[(r, col)];
+        }
+    }
+    c.generation = generation;
+    c
+}
+
+/// The filter resumed from `c` if it is fresh and usable.
+fn resume(c: &EstimatorCheckpoint, settings: FilterSettings, max_age_s: f64) -> Option<AttitudeFilter> {
+    let age = secs(clock::monotonic_ns().saturating_sub(c.valid_at_ns));
+    if c.valid_at_ns == 0 || age > max_age_s {
+        return None;
+    }
+    let q = JplQuat::new(c.q_jpl[0], c.q_jpl[1], c.q_jpl[2], c.q_jpl[3]);
+    let (heading, pitch, roll) = q.yaw_pitch_roll();
+    let from = estimator::AttitudeEstimate {
+        t: secs(c.valid_at_ns),
+        q,
+        heading_rad: heading,
+        pitch_rad: pitch,
+        roll_rad: roll,
+        gyro_bias_rad_s: c.gyro_bias_rad_s.into(),
+        covariance: nalgebra::Matrix6::from_row_slice(&c.covariance),
+        heading_sigma_rad: 0.0,
+        tilt_sigma_rad: 0.0,
+        status: Status::Ok,
+    };
+    let filter = AttitudeFilter::resume(settings, &from)?;
+    tracing::info!(age_s = age, "resumed warm from the checkpoint");
+    Some(filter)
+}
