@@ -174,9 +174,9 @@ fn main() -> anyhow::Result<()> {
 fn message(e: &estimator::AttitudeEstimate, raw_rates: &[f64; 3]) -> shm_types::AttitudeEstimate {
     let mut m = shm_types::AttitudeEstimate::zeroed();
     m.q_jpl = [e.q.v.x, e.q.v.y, e.q.v.z, e.q.w];
-    for i in 0..3 {
+    for (i, raw) in raw_rates.iter().enumerate() {
         m.gyro_bias_rad_s[i] = e.gyro_bias_rad_s[i];
-        m.rates_rad_s[i] = raw_rates[i] - e.gyro_bias_rad_s[i];
+        m.rates_rad_s[i] = raw - e.gyro_bias_rad_s[i];
     }
     for r in 0..6 {
         for c in 0..6 {
@@ -198,9 +198,7 @@ fn checkpoint(e: &estimator::AttitudeEstimate, valid_at_ns: u64, generation: u64
     let mut c = EstimatorCheckpoint::zeroed();
     c.valid_at_ns = valid_at_ns;
     c.q_jpl = [e.q.v.x, e.q.v.y, e.q.v.z, e.q.w];
-    for i in 0..3 {
-        c.gyro_bias_rad_s[i] = e.gyro_bias_rad_s[i];
-    }
+    c.gyro_bias_rad_s = e.gyro_bias_rad_s.into();
     for r in 0..6 {
         for col in 0..6 {
             c.covariance[r * 6 + col] = e.covariance[(r, col)];
