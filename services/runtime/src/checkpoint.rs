@@ -32,8 +32,9 @@ pub fn open_or_create(node: &Node<ipc::Service>) -> Result<CheckpointService, Ru
     let name: ServiceName = topics::ESTIMATOR_CHECKPOINT
         .try_into()
         .map_err(|e| fail(reason(e)))?;
-    // Two processes may race to create it: retry the open once after a failed create.
-    for _ in 0..2 {
+    // Another process may be creating it at this moment: open, else create, else wait and retry.
+    let mut last_error = String::new();
+    for _ in 0..50 {
         if let Ok(s) = node.service_builder(&name).blackboard_opener::<u64>().open() {
             return Ok(s);
         }
@@ -43,13 +44,11 @@ pub fn open_or_create(node: &Node<ipc::Service>) -> Result<CheckpointService, Ru
         }
         match creator.create() {
             Ok(s) => return Ok(s),
-            Err(e) => tracing::debug!("checkpoint blackboard create failed ({e:?}), reopening"),
+            Err(e) => last_error = reason(e),
         }
+        std::thread::sleep(std::time::Duration::from_millis(10));
     }
-    node.service_builder(&name)
-        .blackboard_opener::<u64>()
-        .open()
-        .map_err(|e| fail(reason(e)))
+    Err(fail(last_error))
 }
 
 /// The estimator's handle: read the last checkpoint, write a new one.

@@ -7,10 +7,9 @@ use anyhow::Context;
 use iceoryx2::config::Config;
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
-use iceoryx2::service::builder::blackboard::BlackboardCreateError;
 use shm_types::{
-    AttitudeEstimate, DrivePermit, EstimatorCheckpoint, Heartbeat, LifecycleRequest, LifecycleResponse,
-    Message, Topic, TopicVisitor, topics,
+    AttitudeEstimate, DrivePermit, Heartbeat, LifecycleRequest, LifecycleResponse, Message, Topic,
+    TopicVisitor, topics,
 };
 use stair_runtime::lifecycle::ServiceHold;
 use stair_runtime::{Publisher, Runtime, RuntimeError, Subscriber};
@@ -38,37 +37,12 @@ pub fn create_services(rt: &Runtime) -> anyhow::Result<ServiceHold> {
     Ok(c.hold)
 }
 
-/// The checkpoint blackboard: key `u64` 0, value [`EstimatorCheckpoint`], created with a zeroed
-/// entry (`valid_at_ns == 0`: nothing written yet) so the estimator can always open it.
+/// The checkpoint blackboard, created through the same code the estimator opens it with (its
+/// slots are described in `stair_runtime::checkpoint`), so the two can never disagree.
 fn hold_checkpoint(node: &Node<ipc::Service>, hold: &mut ServiceHold) -> anyhow::Result<()> {
-    let name: ServiceName = topics::ESTIMATOR_CHECKPOINT
-        .try_into()
-        .map_err(|e| anyhow::anyhow!("{}: {e:?}", topics::ESTIMATOR_CHECKPOINT))?;
-    for _ in 0..50 {
-        let created = node
-            .service_builder(&name)
-            .blackboard_creator::<u64>()
-            .add::<EstimatorCheckpoint>(0, EstimatorCheckpoint::zeroed())
-            .create();
-        match created {
-            Ok(bb) => {
-                hold.hold_other(topics::ESTIMATOR_CHECKPOINT, bb);
-                return Ok(());
-            }
-            Err(
-                BlackboardCreateError::AlreadyExists | BlackboardCreateError::IsBeingCreatedByAnotherInstance,
-            ) => match node.service_builder(&name).blackboard_opener::<u64>().open() {
-                Ok(bb) => {
-                    hold.hold_other(topics::ESTIMATOR_CHECKPOINT, bb);
-                    return Ok(());
-                }
-                Err(e) => warn!("opening {} failed, retrying: {e:?}", topics::ESTIMATOR_CHECKPOINT),
-            },
-            Err(e) => anyhow::bail!("cannot create {}: {e:?}", topics::ESTIMATOR_CHECKPOINT),
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    anyhow::bail!("cannot create or open {}", topics::ESTIMATOR_CHECKPOINT)
+    let bb = stair_runtime::checkpoint::open_or_create(node)?;
+    hold.hold_other(topics::ESTIMATOR_CHECKPOINT, bb);
+    Ok(())
 }
 
 /// The supervisor's own ports.
