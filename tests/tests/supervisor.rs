@@ -428,6 +428,24 @@ fn a_stopped_process_is_detected_by_its_heartbeat_deadline_and_restarted() {
     rig.finish();
 }
 
+/// A stop shorter than the heartbeat deadline is no hang: after SIGCONT the same instance carries
+/// on. Fails today: `stair_runtime::Runtime::run` treats the WaitSet's `Interrupt` (any EINTR, which
+/// SIGSTOP/SIGCONT causes) as a termination request, so the process exits with code 0.
+#[test]
+#[ignore = "stair_runtime::Runtime::run ends on any EINTR (WaitSetRunResult::Interrupt); fix in event_loop.rs"]
+fn a_process_stopped_shorter_than_its_deadline_resumes_after_sigcont() {
+    let mut rig = Rig::start("cont", &set_toml(0, ""));
+    assert!(rig.wait(Duration::from_secs(5), |s| s.last("worker").is_some()));
+    let pid = rig.pid("worker");
+    assert!(procs::signal(pid, libc::SIGSTOP));
+    std::thread::sleep(Duration::from_millis(30));
+    assert!(procs::signal(pid, libc::SIGCONT));
+    rig.watch_for(Duration::from_millis(500));
+    assert_eq!(rig.pid("worker"), pid, "the same instance heartbeats");
+    assert_eq!(rig.seen.counter("restart:worker"), Some(0));
+    rig.finish();
+}
+
 #[test]
 fn the_restart_limit_is_honoured() {
     let limits = "restart_limits = { backoff_initial_ms = 10, backoff_max_ms = 40, max_restarts = 2, window_ms = 10000 }";
@@ -648,6 +666,42 @@ fn a_restarted_supervisor_adopts_the_running_set() {
         ms(to_heartbeat)
     );
     assert!(to_heartbeat < 500 * MS);
+    rig.finish();
+}
+
+/// The supervisor's own wait loop ends only on SIGINT/SIGTERM: stopping and continuing it (a
+/// debugger, `stairctl fault stop supervisor`) does not stop the set.
+#[test]
+fn a_stopped_and_continued_supervisor_carries_on() {
+    let mut rig = Rig::start("supcont", &set_toml(0, ""));
+    rig.wait_chain_up();
+    let sup = rig.supervisor.unwrap();
+    let before: Vec<u32> = ["estimator", "controller", "worker"]
+        .iter()
+        .map(|n| rig.pid(n))
+        .collect();
+    for _ in 0..3 {
+        rig.ns.signal(sup, libc::SIGSTOP);
+        std::thread::sleep(Duration::from_millis(50));
+        rig.ns.signal(sup, libc::SIGCONT);
+        rig.watch_for(Duration::from_millis(100));
+    }
+    let t = clock::monotonic_ns();
+    rig.wait_chain_up();
+    assert!(rig.wait(Duration::from_secs(1), |s| {
+        s.heartbeats
+            .get("supervisor")
+            .is_some_and(|v| v.last().unwrap().0 > t)
+    }));
+    assert!(
+        rig.ns.child(sup).try_wait().unwrap().is_none(),
+        "the supervisor still runs"
+    );
+    let after: Vec<u32> = ["estimator", "controller", "worker"]
+        .iter()
+        .map(|n| rig.pid(n))
+        .collect();
+    assert_eq!(before, after);
     rig.finish();
 }
 

@@ -13,6 +13,7 @@
 //! duplicates.
 
 pub mod chain;
+mod events;
 pub mod managed;
 pub mod permit;
 pub mod restart;

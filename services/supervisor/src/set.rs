@@ -5,130 +5,16 @@
 //! start, kill, send a lifecycle request, publish the permit, report). No clock, no I/O: every
 //! behaviour of the supervisor can be replayed from a list of events in a unit test.
 
-use shm_types::{DrivePermit, EstimatorStatus, LifecycleCommand, ProcessState};
+use shm_types::ProcessState;
 use stair_config::processes::{ProcessSet, RestartPolicy};
+
+pub use crate::events::{Action, Event, ProcId, Report};
 
 use crate::chain::EstimatorWatch;
 use crate::managed::{Answered, ManagedLifecycle, Want};
 use crate::ms;
 use crate::permit::PermitIssuer;
 use crate::restart::{Ended, RestartDecision, RestartTracker, policy_restarts};
-
-/// Index of a process in the set (its order in `processes.toml`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub struct ProcId(pub usize);
-
-/// Something the shell observed.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Event {
-    /// The process was started as `pid` (after an [`Action::Start`]).
-    Spawned { id: ProcId, pid: u32 },
-    /// The process could not be started (after an [`Action::Start`]).
-    SpawnFailed { id: ProcId },
-    /// A process found running when the supervisor started (its iceoryx2 node is alive).
-    Adopt { id: ProcId, pid: u32 },
-    /// Instance `pid` of the process ended.
-    Ended { id: ProcId, pid: u32, how: Ended },
-    /// A heartbeat, published at `at_ns`.
-    Heartbeat {
-        id: ProcId,
-        pid: u32,
-        state: ProcessState,
-        core_mask: u64,
-        at_ns: u64,
-    },
-    /// An answer to a lifecycle request, published at `at_ns`.
-    Answer {
-        id: ProcId,
-        request_id: u64,
-        state: ProcessState,
-        accepted: bool,
-        at_ns: u64,
-    },
-    /// An attitude estimate's status, published at `at_ns`.
-    Attitude { status: EstimatorStatus, at_ns: u64 },
-}
-
-/// Something the shell must do, in the order given.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Action {
-    /// Start the process; `restart` is false only for its first start.
-    Start { id: ProcId, restart: bool },
-    /// SIGKILL instance `pid` (it hung, or the estimator was lost).
-    Kill { id: ProcId, pid: u32 },
-    /// Publish a lifecycle request for the process (a retry keeps its id).
-    Request {
-        id: ProcId,
-        request_id: u64,
-        command: LifecycleCommand,
-        retry: bool,
-    },
-    /// Publish this drive permit.
-    Permit(DrivePermit),
-    /// Tell the operator.
-    Report(Report),
-}
-
-/// What the supervisor tells the operator (logs, counters).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Report {
-    /// First heartbeat of an instance, `startup_ns` after it was started or adopted.
-    Up {
-        id: ProcId,
-        pid: u32,
-        core_mask: u64,
-        startup_ns: u64,
-    },
-    Adopted {
-        id: ProcId,
-        pid: u32,
-    },
-    Ended {
-        id: ProcId,
-        pid: u32,
-        how: Ended,
-    },
-    /// No heartbeat for `silent_ns`: killed.
-    Hung {
-        id: ProcId,
-        pid: u32,
-        silent_ns: u64,
-    },
-    RestartScheduled {
-        id: ProcId,
-        delay_ns: u64,
-        count: u32,
-    },
-    /// Too many restarts within the window: left stopped.
-    GaveUp {
-        id: ProcId,
-        restarts: u32,
-    },
-    /// Ended and not restarted by its policy.
-    Finished {
-        id: ProcId,
-        how: Ended,
-    },
-    /// A second instance of the process (not the one supervised) is heartbeating.
-    Foreign {
-        id: ProcId,
-        pid: u32,
-    },
-    /// The estimator's attitude became OK / stopped being OK (the controller follows).
-    EstimatorOk(bool),
-    /// The estimator was OK and has not been for `not_ok_ns`: restarted.
-    EstimatorLost {
-        not_ok_ns: u64,
-    },
-    Refused {
-        id: ProcId,
-        command: LifecycleCommand,
-        state: ProcessState,
-    },
-    Permit {
-        granted: bool,
-    },
-}
 
 /// One running instance of a process.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
