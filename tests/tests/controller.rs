@@ -28,7 +28,7 @@ fn commands_at_the_control_rate_when_active_and_stops_when_the_estimate_is_lost(
     estimate.status = EstimatorStatus::OK;
     let mut received: Vec<(TrackCommand, shm_types::Header)> = Vec::new();
     let mut sent_origins = Vec::new();
-    let mut pump = |duration: Duration, publish: bool, received: &mut Vec<_>, sent_origins: &mut Vec<u64>| {
+    let pump = |duration: Duration, publish: bool, received: &mut Vec<_>, sent_origins: &mut Vec<u64>| {
         let start = Instant::now();
         while start.elapsed() < duration {
             if publish {
