@@ -249,3 +249,21 @@ fn sigterm_ends_a_process_cleanly() {
     let (_, err, code) = ns.wait(p, Duration::from_secs(5)).expect("exits on SIGTERM");
     assert_eq!(code, Some(0), "{err}");
 }
+
+#[test]
+fn sigstop_and_sigcont_do_not_end_a_process() {
+    let mut ns = Namespace::new("cont");
+    let rt = runtime(&ns, "cont-sub");
+    let sub = rt.subscriber(&topics::GYRO, None).unwrap();
+    let mut cmd = ns.command(PEER);
+    cmd.args(["publish", "--topic", "gyro", "--interval-ms", "1"]);
+    let p = ns.spawn(cmd);
+    assert!(eventually(Duration::from_secs(5), || sub.receive().unwrap().is_some()));
+    ns.signal(p, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(50));
+    ns.signal(p, libc::SIGCONT);
+    std::thread::sleep(Duration::from_millis(100));
+    assert!(ns.child(p).try_wait().unwrap().is_none(), "the interrupted wait resumed");
+    while sub.receive().unwrap().is_some() {}
+    assert!(eventually(Duration::from_secs(2), || sub.receive().unwrap().is_some()), "and it publishes on");
+}

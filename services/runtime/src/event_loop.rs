@@ -1,6 +1,7 @@
 //! The process's event loop: one WaitSet that sleeps until an input has data, an input's deadline
 //! passes, or a timer fires; the heartbeat and latency snapshots ride on it too.
 
+use std::cell::{Cell, RefCell};
 use std::time::Duration;
 
 use iceoryx2::prelude::*;
@@ -86,14 +87,15 @@ impl Runtime {
             }
         }
 
-        let mut failure: Option<anyhow::Error> = None;
-        let mut stopped = false;
-        let result = waitset.wait_and_process(|id| {
+        // Shared with the callback, which the loop below hands to the WaitSet more than once.
+        let failure: RefCell<Option<anyhow::Error>> = RefCell::new(None);
+        let stopped = Cell::new(false);
+        let mut on_wake = |id: WaitSetAttachmentId<ipc::Service>| {
             self.telemetry.borrow_mut().cycle_start_ns = clock::monotonic_ns();
             let wake = if let Some(i) = input_guards.iter().position(|g| id.has_event_from(g)) {
                 // Drain the notifications, or the WaitSet would wake again at once.
                 if let Err(e) = inputs[i].listener().try_wait(|_| {}) {
-                    failure = Some(ws_err(format!("listener of {}: {e:?}", inputs[i].topic())).into());
+                    *failure.borrow_mut() = Some(ws_err(format!("listener of {}: {e:?}", inputs[i].topic())).into());
                     return CallbackProgression::Stop;
                 }
                 Some(Wake::Data(i))
@@ -112,7 +114,7 @@ impl Runtime {
                     Ok(())
                 };
                 if let Err(e) = outcome {
-                    failure = Some(e.into());
+                    *failure.borrow_mut() = Some(e.into());
                     return CallbackProgression::Stop;
                 }
                 None
@@ -120,27 +122,32 @@ impl Runtime {
             let progression = match wake.map(&mut handler) {
                 None | Some(Ok(Flow::Continue)) => CallbackProgression::Continue,
                 Some(Ok(Flow::Stop)) => {
-                    stopped = true;
+                    stopped.set(true);
                     CallbackProgression::Stop
                 }
                 Some(Err(e)) => {
-                    failure = Some(e);
+                    *failure.borrow_mut() = Some(e);
                     CallbackProgression::Stop
                 }
             };
             self.telemetry.borrow_mut().cycle_start_ns = 0;
             progression
-        });
-        if let Some(e) = failure {
-            return Err(e);
-        }
-        match result.map_err(|e| ws_err(format!("{e:?}")))? {
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => {
-                info!(process = self.name(), "termination requested");
-                Ok(Exit::Signal)
+        };
+        loop {
+            let result = waitset.wait_and_process(&mut on_wake);
+            if let Some(e) = failure.borrow_mut().take() {
+                return Err(e);
             }
-            _ if stopped => Ok(Exit::Stopped),
-            other => Err(ws_err(format!("wait ended unexpectedly: {other:?}")).into()),
+            match result.map_err(|e| ws_err(format!("{e:?}")))? {
+                WaitSetRunResult::TerminationRequest => {
+                    info!(process = self.name(), "termination requested");
+                    return Ok(Exit::Signal);
+                }
+                // Any other signal (SIGCONT after a SIGSTOP, SIGCHLD, ...) only interrupted the wait.
+                WaitSetRunResult::Interrupt => debug!(process = self.name(), "wait interrupted; resuming"),
+                _ if stopped.get() => return Ok(Exit::Stopped),
+                other => return Err(ws_err(format!("wait ended unexpectedly: {other:?}")).into()),
+            }
         }
     }
 }
