@@ -625,6 +625,16 @@ fn a_restarted_supervisor_adopts_the_running_set() {
     rig.wait_chain_up();
     let names = ["estimator", "controller", "worker"];
     let before: Vec<u32> = names.iter().map(|n| rig.pid(n)).collect();
+    // While a supervisor is alive, a second one refuses to start.
+    let mut second = rig.ns.command(SUPERVISOR);
+    second.env("STAIR_CONFIG_DIR", &rig.dir);
+    let second = rig.ns.spawn(second);
+    let (_, err, code) = rig
+        .ns
+        .wait(second, Duration::from_secs(10))
+        .expect("refuses and exits");
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("another supervisor"), "{err}");
     let sup = rig.supervisor.take().unwrap();
     rig.ns.signal(sup, libc::SIGKILL);
     rig.ns
