@@ -258,12 +258,21 @@ fn sigstop_and_sigcont_do_not_end_a_process() {
     let mut cmd = ns.command(PEER);
     cmd.args(["publish", "--topic", "gyro", "--interval-ms", "1"]);
     let p = ns.spawn(cmd);
-    assert!(eventually(Duration::from_secs(5), || sub.receive().unwrap().is_some()));
+    assert!(eventually(Duration::from_secs(5), || sub
+        .receive()
+        .unwrap()
+        .is_some()));
     ns.signal(p, libc::SIGSTOP);
     std::thread::sleep(Duration::from_millis(50));
     ns.signal(p, libc::SIGCONT);
     std::thread::sleep(Duration::from_millis(100));
-    assert!(ns.child(p).try_wait().unwrap().is_none(), "the interrupted wait resumed");
+    assert!(
+        ns.child(p).try_wait().unwrap().is_none(),
+        "the interrupted wait resumed"
+    );
     while sub.receive().unwrap().is_some() {}
-    assert!(eventually(Duration::from_secs(2), || sub.receive().unwrap().is_some()), "and it publishes on");
+    assert!(
+        eventually(Duration::from_secs(2), || sub.receive().unwrap().is_some()),
+        "and it publishes on"
+    );
 }

@@ -395,7 +395,8 @@ fn a_killed_process_is_restarted_within_500_ms() {
         heartbeat_ms[heartbeat_ms.len() / 2],
         heartbeat_ms[heartbeat_ms.len() - 1]
     );
-    assert!(rig.wait(Duration::from_secs(1), |s| {
+    // The counters reach the tools with the supervisor's next heartbeats; give a loaded machine time.
+    assert!(rig.wait(Duration::from_secs(3), |s| {
         ["worker", "controller", "estimator"]
             .iter()
             .all(|n| s.counter(&format!("restart:{n}")) == Some(3))
@@ -429,10 +430,8 @@ fn a_stopped_process_is_detected_by_its_heartbeat_deadline_and_restarted() {
 }
 
 /// A stop shorter than the heartbeat deadline is no hang: after SIGCONT the same instance carries
-/// on. Fails today: `stair_runtime::Runtime::run` treats the WaitSet's `Interrupt` (any EINTR, which
-/// SIGSTOP/SIGCONT causes) as a termination request, so the process exits with code 0.
+/// on (the runtime resumes an interrupted wait).
 #[test]
-#[ignore = "stair_runtime::Runtime::run ends on any EINTR (WaitSetRunResult::Interrupt); fix in event_loop.rs"]
 fn a_process_stopped_shorter_than_its_deadline_resumes_after_sigcont() {
     let mut rig = Rig::start("cont", &set_toml(0, ""));
     assert!(rig.wait(Duration::from_secs(5), |s| s.last("worker").is_some()));
