@@ -95,7 +95,8 @@ impl Runtime {
             let wake = if let Some(i) = input_guards.iter().position(|g| id.has_event_from(g)) {
                 // Drain the notifications, or the WaitSet would wake again at once.
                 if let Err(e) = inputs[i].listener().try_wait(|_| {}) {
-                    *failure.borrow_mut() = Some(ws_err(format!("listener of {}: {e:?}", inputs[i].topic())).into());
+                    *failure.borrow_mut() =
+                        Some(ws_err(format!("listener of {}: {e:?}", inputs[i].topic())).into());
                     return CallbackProgression::Stop;
                 }
                 Some(Wake::Data(i))
