@@ -15,12 +15,12 @@ use controller::{
     Inputs, Phase, WallAhead,
 };
 use shm_types::{
-    AttitudeEstimate, ControlMode, EstimatorStatus, Header, LaserWalls, LifecycleCommand, Message,
-    ObservationStatus, ProcessState, TrackCommand, VisionEdges, topics,
+    AttitudeEstimate, ControlMode, EstimatorStatus, Header, LaserWalls, Message, ObservationStatus,
+    ProcessState, TrackCommand, VisionEdges, topics,
 };
 use stair_config::ConfigDir;
 use stair_config::robot::RobotModel;
-use stair_runtime::lifecycle::{LifecycleEndpoint, Transition, process_name};
+use stair_runtime::lifecycle::{LifecycleEndpoint, process_name};
 use stair_runtime::{Flow, Runtime, Stamp, Wake, clock};
 
 fn secs(ns: u64) -> f64 {
@@ -66,21 +66,7 @@ fn main() -> anyhow::Result<()> {
     rt.run(&[&lifecycle, &attitude, &laser, &vision], &[], |wake| {
         match wake {
             Wake::Data(0) => {
-                lifecycle.serve(|cmd| match cmd {
-                    LifecycleCommand::ACTIVATE => {
-                        active = true;
-                        Transition::done(ProcessState::ACTIVE)
-                    }
-                    LifecycleCommand::RESET => {
-                        control.reset();
-                        active = false;
-                        Transition::done(ProcessState::INACTIVE)
-                    }
-                    _ => {
-                        active = false;
-                        Transition::done(ProcessState::INACTIVE)
-                    }
-                })?;
+                lifecycle.serve_standard(&mut active, || control.reset())?;
             }
             Wake::Data(1) => {
                 while let Some(a) = attitude.receive()? {

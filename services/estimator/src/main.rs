@@ -12,13 +12,11 @@ use estimator::{
     AttitudeFilter, EstimatorParams, FilterSettings, HeadingMeasurement, HeadingModel, HeadingSource,
     JplQuat, SensorLimits, Status, TiltMeasurement, TiltObservation,
 };
-use shm_types::{
-    EstimatorCheckpoint, EstimatorStatus, GyroSample, LifecycleCommand, Message, ProcessState, topics,
-};
+use shm_types::{EstimatorCheckpoint, EstimatorStatus, GyroSample, Message, ProcessState, topics};
 use stair_config::ConfigDir;
 use stair_config::robot::RobotModel;
 use stair_runtime::checkpoint::CheckpointStore;
-use stair_runtime::lifecycle::{LifecycleEndpoint, Transition, process_name};
+use stair_runtime::lifecycle::{LifecycleEndpoint, process_name};
 use stair_runtime::{Flow, Runtime, Stamp, Wake, clock};
 
 fn secs(ns: u64) -> f64 {
@@ -54,22 +52,7 @@ fn main() -> anyhow::Result<()> {
     rt.run(&[&lifecycle, &gyro, &tilt, &laser, &vision], &[], |wake| {
         match wake {
             Wake::Data(0) => {
-                lifecycle.serve(|cmd| match cmd {
-                    LifecycleCommand::ACTIVATE => {
-                        active = true;
-                        Transition::done(ProcessState::ACTIVE)
-                    }
-                    LifecycleCommand::RESET => {
-                        filter.reset();
-                        active = false;
-                        Transition::done(ProcessState::INACTIVE)
-                    }
-                    // CONFIGURE and DEACTIVATE: keep filtering, stop publishing.
-                    _ => {
-                        active = false;
-                        Transition::done(ProcessState::INACTIVE)
-                    }
-                })?;
+                lifecycle.serve_standard(&mut active, || filter.reset())?;
             }
             Wake::Data(1) => {
                 while let Some(sample) = gyro.receive()? {

@@ -116,6 +116,23 @@ impl LifecycleEndpoint {
         })
     }
 
+    /// [`serve`](Self::serve) with the usual meaning of the commands for a process that computes all
+    /// along and acts only while active: ACTIVATE sets `active`, DEACTIVATE and CONFIGURE clear it,
+    /// RESET clears it and calls `reset` (drop all state).
+    pub fn serve_standard(&self, active: &mut bool, mut reset: impl FnMut()) -> Result<usize, RuntimeError> {
+        self.serve(|cmd| {
+            *active = cmd == LifecycleCommand::ACTIVATE;
+            if cmd == LifecycleCommand::RESET {
+                reset();
+            }
+            Transition::done(if *active {
+                ProcessState::ACTIVE
+            } else {
+                ProcessState::INACTIVE
+            })
+        })
+    }
+
     /// Handle every queued request addressed to this process: `handle` carries out the command and
     /// returns the process's new state, which is answered and set as the heartbeat's state.
     /// Requests for other processes are skipped. Returns the number of requests answered.
