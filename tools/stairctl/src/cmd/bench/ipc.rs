@@ -256,7 +256,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             subscriber_core: Some(args.sub_core),
             interval_us: args.interval_us,
             rounds: args.rounds,
-            cores_online: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            cores_online: cores_online(),
         },
     };
     if args.json {
@@ -265,6 +265,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         report.print_table();
     }
     Ok(())
+}
+
+/// Cores the machine has online (not the affinity mask, which this process narrowed to one core).
+fn cores_online() -> usize {
+    // SAFETY: sysconf only reads a system value.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    usize::try_from(n).unwrap_or(1)
 }
 
 fn send_small(rt: &Runtime, p: &Publisher<BenchSmall>, round: usize) -> anyhow::Result<()> {
