@@ -21,6 +21,35 @@ use stair_config::robot::RobotModel;
 pub enum ReplayTarget {
     /// Replay a CARMEN log's FLASER scans through the laser wall algorithm.
     Laser(LaserArgs),
+    /// Replay a BROAD-style IMU log through the attitude filter and score it against its reference.
+    Imu(ImuArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ImuArgs {
+    /// IMU log laid out as ../shared/data/broad (CSV, plain or .gz).
+    #[arg(long)]
+    csv: PathBuf,
+    /// Rate the accelerometer is decimated to, as the tilt sensor, Hz (default: estimator.toml [replay]).
+    #[arg(long)]
+    tilt_rate: Option<f64>,
+    /// Rate of the heading measurements (reference yaw plus noise), Hz.
+    #[arg(long)]
+    heading_rate: Option<f64>,
+    /// 1-sigma of the Gaussian noise added to the reference yaw, deg.
+    #[arg(long)]
+    heading_noise_deg: Option<f64>,
+    /// Seed of the heading noise.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Write the estimated orientation, one row per input sample: t_s,qw,qx,qy,qz (sensor to ENU,
+    /// Hamilton, scalar first, as the reference).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+    #[arg(long)]
+    config: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -42,6 +71,7 @@ pub struct LaserArgs {
 pub fn run(target: ReplayTarget) -> anyhow::Result<()> {
     match target {
         ReplayTarget::Laser(a) => laser(a),
+        ReplayTarget::Imu(a) => imu(a),
     }
 }
 
@@ -110,4 +140,56 @@ fn print_tables(report: &ReplayReport) {
     if let (Some(e), Some(per)) = (m.elapsed_s, m.time_per_scan_us) {
         println!("time                {:.1} ms, {per:.1} us per scan", e * 1e3);
     }
+}
+
+fn imu(args: ImuArgs) -> anyhow::Result<()> {
+    let dir = ConfigDir::discover(args.config.as_deref())?;
+    let mut params: estimator::EstimatorParams = dir.load("estimator.toml")?;
+    let r = &mut params.replay;
+    r.tilt_rate_hz = args.tilt_rate.unwrap_or(r.tilt_rate_hz);
+    r.heading_rate_hz = args.heading_rate.unwrap_or(r.heading_rate_hz);
+    r.heading_noise_deg = args.heading_noise_deg.unwrap_or(r.heading_noise_deg);
+    r.seed = args.seed.unwrap_or(r.seed);
+    let violations = stair_config::check(&params);
+    anyhow::ensure!(
+        violations.is_empty(),
+        "{}",
+        violations
+            .iter()
+            .map(|v| format!("--{}: {}", v.key, v.reason))
+            .collect::<Vec<_>>()
+            .join("; ")
+    );
+    let start = Instant::now();
+    let out = estimator::replay::run_file(&args.csv, &params)?;
+    let elapsed = start.elapsed();
+    if let Some(path) = &args.out {
+        let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        estimator::replay::write_csv(&out.rows, std::io::BufWriter::new(file))?;
+    }
+    let m = &out.metrics;
+    if args.json {
+        let v = serde_json::json!({
+            "samples": out.rows.len(),
+            "inclination_rmse_deg": m.inclination_rmse_deg,
+            "heading_rmse_deg": m.heading_rmse_deg,
+            "scored_movement_samples": m.scored,
+            "movement_samples_without_estimate": m.missing_estimate,
+            "elapsed_s": elapsed.as_secs_f64(),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "{} samples replayed in {:.2} s",
+            out.rows.len(),
+            elapsed.as_secs_f64()
+        );
+        println!("inclination RMSE {:.3} deg", m.inclination_rmse_deg);
+        println!("heading RMSE     {:.3} deg", m.heading_rmse_deg);
+        println!(
+            "over {} movement samples ({} before the filter initialised)",
+            m.scored, m.missing_estimate
+        );
+    }
+    Ok(())
 }
