@@ -1,0 +1,279 @@
+//! Seeded climbs of the calibrated staircase and their Table 1 summary.
+//!
+//! [`Setup`] loads everything once (robot, scenario, the three algorithm configs, eval.toml);
+//! [`Setup::climb`] runs one seed of one algorithm; [`Setup::evaluate`] runs a range of seeds,
+//! sequentially or on two threads (the machine is shared), and averages. The same seed gives the
+//! same climb whatever the thread count: every climb has its own simulator, stack and generators.
+
+use std::ops::Range;
+
+use controller::ControllerParams;
+use estimator::{EstimatorParams, FilterSettings, SensorLimits};
+use perception::PerceptionParams;
+use serde::Serialize;
+use stair_config::robot::RobotModel;
+use stair_config::{ConfigDir, ConfigError};
+use stairsim::{ClimbReport, Outcome, Scenario, run_climb};
+
+use crate::Algorithm;
+use crate::params::EvalParams;
+use crate::stack::{Pipeline, PipelineStats, Stack};
+
+/// The scenario the evaluation climbs (`config/scenarios/<name>.toml`).
+pub const SCENARIO: &str = "paper_staircase";
+
+/// Why the evaluation could not be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum SetupError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A profile's controller overrides make an invalid controller configuration.
+    #[error("eval.toml: {profile}.controller: {problems}")]
+    Overrides { profile: &'static str, problems: String },
+    #[error("{algorithm}: {source}")]
+    Design {
+        algorithm: Algorithm,
+        source: controller::DesignError,
+    },
+}
+
+/// Everything a climb needs, loaded and validated once.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    pub robot: RobotModel,
+    pub scenario: Scenario,
+    pub perception: PerceptionParams,
+    pub filter: FilterSettings,
+    /// estimator.toml `process.tilt_sigma_deg`: what the estimator process tells the filter.
+    pub tilt_sigma_rad: f64,
+    pub controller: ControllerParams,
+    pub eval: EvalParams,
+}
+
+/// One climb, as Table 1 scores it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ClimbSummary {
+    pub seed: u64,
+    pub outcome: Outcome,
+    pub completed: bool,
+    pub v_eff_cm_s: Option<f64>,
+    pub theta_rms_deg: Option<f64>,
+    pub ln_dl_dr_rms: Option<f64>,
+    pub wall_contacts: u32,
+    pub landing_speed_m_s: Option<f64>,
+    pub ascent_time_s: Option<f64>,
+    pub max_abs_heading_deg: f64,
+    pub duration_s: f64,
+    /// The controller's phase when the climb ended (`done` on a completed climb).
+    pub controller_phase: &'static str,
+    pub pipeline: PipelineStats,
+}
+
+impl ClimbSummary {
+    fn new(r: &ClimbReport, stack: &Stack) -> Self {
+        Self {
+            seed: r.seed,
+            outcome: r.outcome,
+            completed: r.outcome == Outcome::ReachedTop,
+            v_eff_cm_s: r.v_eff_cm_s,
+            theta_rms_deg: r.theta_rms_deg,
+            ln_dl_dr_rms: r.ln_dl_dr_rms,
+            wall_contacts: r.wall_contacts,
+            landing_speed_m_s: r.landing_speed_m_s,
+            ascent_time_s: r.ascent_time_s,
+            max_abs_heading_deg: r.max_abs_heading_deg,
+            duration_s: r.duration_s,
+            controller_phase: stack.controller().phase().name(),
+            pipeline: stack.stats(),
+        }
+    }
+}
+
+/// The means over a set of climbs of one algorithm, and the climbs themselves.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AlgorithmSummary {
+    pub algorithm: Algorithm,
+    pub runs: usize,
+    /// Means over the climbs that have the metric (a climb that never reached the last nosing
+    /// has no V_eff); `completed_fraction` says how many completed.
+    pub v_eff_cm_s: Option<f64>,
+    pub theta_rms_deg: Option<f64>,
+    pub ln_dl_dr_rms: Option<f64>,
+    pub completed_fraction: f64,
+    /// Mean wall contacts per climb.
+    pub wall_contacts: f64,
+    pub landing_speed_m_s: Option<f64>,
+    pub climbs: Vec<ClimbSummary>,
+}
+
+fn mean(values: impl Iterator<Item = Option<f64>>) -> Option<f64> {
+    let (n, sum) = values.flatten().fold((0usize, 0.0), |(n, s), v| (n + 1, s + v));
+    (n > 0).then(|| sum / n as f64)
+}
+
+impl AlgorithmSummary {
+    pub fn new(algorithm: Algorithm, climbs: Vec<ClimbSummary>) -> Self {
+        let n = climbs.len();
+        let m = |f: fn(&ClimbSummary) -> Option<f64>| mean(climbs.iter().map(f));
+        Self {
+            algorithm,
+            runs: n,
+            v_eff_cm_s: m(|c| c.v_eff_cm_s),
+            theta_rms_deg: m(|c| c.theta_rms_deg),
+            ln_dl_dr_rms: m(|c| c.ln_dl_dr_rms),
+            completed_fraction: if n == 0 {
+                0.0
+            } else {
+                climbs.iter().filter(|c| c.completed).count() as f64 / n as f64
+            },
+            wall_contacts: m(|c| Some(f64::from(c.wall_contacts))).unwrap_or(0.0),
+            landing_speed_m_s: m(|c| c.landing_speed_m_s),
+            climbs,
+        }
+    }
+}
+
+impl Setup {
+    /// Load robot.toml, the scenario, perception/estimator/controller.toml and eval.toml from `dir`.
+    pub fn load(dir: &ConfigDir) -> Result<Self, SetupError> {
+        Self::from_parts(
+            dir.load("robot.toml")?,
+            dir.load(&format!("scenarios/{SCENARIO}.toml"))?,
+            dir.load(PerceptionParams::FILE)?,
+            &dir.load::<EstimatorParams>("estimator.toml")?,
+            dir.load(controller::CONFIG_FILE)?,
+            dir.load(EvalParams::FILE)?,
+        )
+    }
+
+    /// The setup from already loaded (and validated) files; checks that every profile's controller
+    /// overrides still make a valid controller configuration and that every controller designs.
+    pub fn from_parts(
+        robot: RobotModel,
+        scenario: Scenario,
+        perception: PerceptionParams,
+        estimator: &EstimatorParams,
+        controller: ControllerParams,
+        eval: EvalParams,
+    ) -> Result<Self, SetupError> {
+        let setup = Self {
+            filter: FilterSettings::new(estimator, SensorLimits::from_robot(&robot)),
+            tilt_sigma_rad: estimator.process.tilt_sigma_deg.to_radians(),
+            robot,
+            scenario,
+            perception,
+            controller,
+            eval,
+        };
+        for algorithm in Algorithm::ALL {
+            let pipeline = setup.pipeline(algorithm);
+            let problems = stair_config::check(&pipeline.controller);
+            if !problems.is_empty() {
+                let problems = problems
+                    .iter()
+                    .map(|p| format!("{}: {}", p.key, p.reason))
+                    .collect::<Vec<_>>()
+                    .join("; ");
+                return Err(SetupError::Overrides {
+                    profile: algorithm.name(),
+                    problems,
+                });
+            }
+            setup.stack(algorithm)?;
+        }
+        Ok(setup)
+    }
+
+    /// Load from the discovered configuration directory (`--config`, `$STAIR_CONFIG_DIR`, or the
+    /// nearest `config/`).
+    pub fn discover(explicit: Option<&std::path::Path>) -> Result<Self, SetupError> {
+        Self::load(&ConfigDir::discover(explicit)?)
+    }
+
+    pub fn pipeline(&self, algorithm: Algorithm) -> Pipeline {
+        Pipeline::new(algorithm, &self.eval, &self.controller)
+    }
+
+    /// A fresh stack running `algorithm`.
+    pub fn stack(&self, algorithm: Algorithm) -> Result<Stack, SetupError> {
+        Stack::new(
+            self.pipeline(algorithm),
+            &self.robot,
+            &self.perception,
+            &self.filter,
+            self.tilt_sigma_rad,
+            &self.eval,
+        )
+        .map_err(|source| SetupError::Design { algorithm, source })
+    }
+
+    /// One climb: the simulator's full report and the stack that drove it.
+    pub fn climb_with_report(
+        &self,
+        algorithm: Algorithm,
+        seed: u64,
+    ) -> Result<(ClimbReport, Stack), SetupError> {
+        let mut stack = self.stack(algorithm)?;
+        let report = self.climb_stack(&mut stack, seed);
+        Ok((report, stack))
+    }
+
+    /// Climb seed `seed` with a stack the caller prepared (e.g. with its log enabled).
+    pub fn climb_stack(&self, stack: &mut Stack, seed: u64) -> ClimbReport {
+        run_climb(&self.scenario, &self.robot, seed, stack)
+    }
+
+    /// One climb, summarised.
+    pub fn climb(&self, algorithm: Algorithm, seed: u64) -> Result<ClimbSummary, SetupError> {
+        let (report, stack) = self.climb_with_report(algorithm, seed)?;
+        Ok(ClimbSummary::new(&report, &stack))
+    }
+
+    /// The climbs of `seeds` with `algorithm` on up to `threads` threads (1 or 2), in seed order.
+    pub fn evaluate(
+        &self,
+        algorithm: Algorithm,
+        seeds: Range<u64>,
+        threads: usize,
+    ) -> Result<AlgorithmSummary, SetupError> {
+        let seeds: Vec<u64> = seeds.collect();
+        let threads = threads.clamp(1, 2).min(seeds.len().max(1));
+        let climbs = if threads == 1 {
+            seeds
+                .iter()
+                .map(|&s| self.climb(algorithm, s))
+                .collect::<Result<Vec<_>, _>>()?
+        } else {
+            let results: Vec<Result<ClimbSummary, SetupError>> = std::thread::scope(|scope| {
+                let workers: Vec<_> = (0..threads)
+                    .map(|w| {
+                        let mine: Vec<u64> = seeds.iter().copied().skip(w).step_by(threads).collect();
+                        scope.spawn(move || {
+                            mine.into_iter()
+                                .map(|s| self.climb(algorithm, s))
+                                .collect::<Vec<_>>()
+                        })
+                    })
+                    .collect();
+                let per_worker: Vec<Vec<_>> = workers
+                    .into_iter()
+                    .map(|h| h.join().expect("a climb panicked"))
+                    .collect();
+                // Interleave back into seed order.
+                let mut out = Vec::with_capacity(seeds.len());
+                let mut iters: Vec<_> = per_worker.into_iter().map(Vec::into_iter).collect();
+                'outer: loop {
+                    for it in &mut iters {
+                        match it.next() {
+                            Some(r) => out.push(r),
+                            None => break 'outer,
+                        }
+                    }
+                }
+                out
+            });
+            results.into_iter().collect::<Result<Vec<_>, _>>()?
+        };
+        Ok(AlgorithmSummary::new(algorithm, climbs))
+    }
+}
