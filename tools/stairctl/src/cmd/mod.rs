@@ -23,6 +23,8 @@ pub enum Command {
     /// Replay recorded sensor logs through the perception and estimation libraries.
     #[command(subcommand)]
     Replay(replay::ReplayTarget),
+    /// Seeded simulated climbs of the calibrated staircase, scored as the paper's Table 1.
+    Eval(eval::Args),
 }
 
 pub fn run(command: Command) -> anyhow::Result<()> {
@@ -35,11 +37,13 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Fault(a) => fault::run(a),
         Command::Probe(a) => probe::run(a),
         Command::Replay(t) => replay::run(t),
+        Command::Eval(a) => eval::run(a),
     }
 }
 
 mod bench;
 mod check_config;
+mod eval;
 mod fault;
 mod latency;
 mod observe;

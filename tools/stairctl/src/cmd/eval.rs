@@ -1,0 +1,178 @@
+//! `stairctl eval [--runs N] [--algorithm paper|baseline|beyond] [--compare] [--seed S] [--json]`:
+//! seeded climbs of the calibrated staircase (config/scenarios/paper_staircase.toml) with the real
+//! perception, estimator and controller libraries in the simulator's fast mode (tools/stair_eval),
+//! scored as the paper's Table 1.
+//!
+//! Seeds S..S+N; the same seed is the same climb for every algorithm (placement, disturbances,
+//! sensor noise). `--compare` runs paper, baseline and beyond on the same seeds beside Table 1.
+//! `--json` prints one object with a key per algorithm run, each with `runs`, `v_eff_cm_s`,
+//! `theta_rms_deg`, `ln_dl_dr_rms`, `completed_fraction`, `wall_contacts`, `landing_speed_m_s`
+//! (means over the runs) and `climbs` (the same per climb, plus outcome and pipeline counters).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use stair_eval::{Algorithm, AlgorithmSummary, ClimbSummary, Setup, table1};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Number of climbs (seeds S..S+N).
+    #[arg(long, default_value_t = 10)]
+    runs: u64,
+    /// Which software climbs (ignored with --compare).
+    #[arg(long, default_value = "paper", value_parser = parse_algorithm)]
+    algorithm: Algorithm,
+    /// Run paper, baseline and beyond on the same seeds, beside the paper's Table 1.
+    #[arg(long)]
+    compare: bool,
+    /// First seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print one JSON object instead of tables.
+    #[arg(long)]
+    json: bool,
+    /// Threads (1 or 2: the machine is shared).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=2))]
+    jobs: u64,
+    /// Configuration directory (default: $STAIR_CONFIG_DIR, else the nearest config/).
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+fn parse_algorithm(s: &str) -> Result<Algorithm, String> {
+    s.parse().map_err(|e: stair_eval::UnknownAlgorithm| e.to_string())
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    anyhow::ensure!(args.runs >= 1, "--runs must be at least 1");
+    let setup = Setup::discover(args.config.as_deref())?;
+    let algorithms: Vec<Algorithm> = if args.compare {
+        vec![Algorithm::Paper, Algorithm::Baseline, Algorithm::Beyond]
+    } else {
+        vec![args.algorithm]
+    };
+    let seeds = args.seed..args.seed + args.runs;
+    let start = Instant::now();
+    let mut results = BTreeMap::new();
+    for &a in &algorithms {
+        results.insert(a, setup.evaluate(a, seeds.clone(), args.jobs as usize)?);
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    if args.json {
+        let object: BTreeMap<&str, &AlgorithmSummary> = results.iter().map(|(a, s)| (a.name(), s)).collect();
+        println!("{}", serde_json::to_string_pretty(&object)?);
+        return Ok(());
+    }
+    for s in results.values() {
+        print_climbs(s);
+    }
+    if args.compare {
+        print_comparison(&results);
+    }
+    println!(
+        "{} climbs in {elapsed:.1} s ({} thread{})",
+        args.runs as usize * algorithms.len(),
+        args.jobs,
+        if args.jobs == 1 { "" } else { "s" }
+    );
+    Ok(())
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "-".to_string(), |x| format!("{x:.digits$}"))
+}
+
+fn row(label: &str, c: &ClimbSummary) -> String {
+    format!(
+        "{label:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  {:>8}  {:?}",
+        opt(c.v_eff_cm_s, 1),
+        opt(c.theta_rms_deg, 2),
+        opt(c.ln_dl_dr_rms, 3),
+        c.wall_contacts,
+        if c.completed { "yes" } else { "no" },
+        opt(c.landing_speed_m_s, 2),
+        c.outcome,
+    )
+}
+
+fn print_climbs(s: &AlgorithmSummary) {
+    println!("{} ({} climbs)", s.algorithm, s.runs);
+    println!(
+        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  outcome",
+        "seed", "V_eff", "th_RMS", "ln_RMS", "walls", "completed"
+    );
+    println!(
+        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  {:>8}",
+        "", "cm/s", "deg", "", "", "", "landing m/s"
+    );
+    for c in &s.climbs {
+        println!("{}", row(&c.seed.to_string(), c));
+    }
+    println!(
+        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5.2}  {:>8.0}%  {:>8}",
+        "mean",
+        opt(s.v_eff_cm_s, 1),
+        opt(s.theta_rms_deg, 2),
+        opt(s.ln_dl_dr_rms, 3),
+        s.wall_contacts,
+        100.0 * s.completed_fraction,
+        opt(s.landing_speed_m_s, 2),
+    );
+    println!();
+}
+
+fn print_comparison(results: &BTreeMap<Algorithm, AlgorithmSummary>) {
+    let get = |a: Algorithm| results.get(&a);
+    let metric = |s: Option<&AlgorithmSummary>, k: usize| {
+        s.and_then(|s| match k {
+            0 => s.v_eff_cm_s,
+            1 => s.theta_rms_deg,
+            _ => s.ln_dl_dr_rms,
+        })
+    };
+    let (paper, base, beyond) = (
+        get(Algorithm::Paper),
+        get(Algorithm::Baseline),
+        get(Algorithm::Beyond),
+    );
+    println!("Table 1 (paper: Helmick et al. 2002) beside the simulated climbs, same seeds");
+    println!(
+        "{:<18} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10}",
+        "", "prev [3]", "baseline", "new", "paper", "beyond", "paper/base"
+    );
+    let names = ["V_eff (cm/s)", "theta_RMS (deg)", "RMS ln(dL/dR)"];
+    for (k, name) in names.iter().enumerate() {
+        let ratio = match (metric(paper, k), metric(base, k)) {
+            (Some(p), Some(b)) if b != 0.0 => format!("{:.2}x", p / b),
+            _ => "-".to_string(),
+        };
+        let paper_ratio = table1::NEW[k] / table1::PREVIOUS[k];
+        println!(
+            "{:<18} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10}",
+            name,
+            table1::PREVIOUS[k],
+            opt(metric(base, k), 2),
+            table1::NEW[k],
+            opt(metric(paper, k), 2),
+            opt(metric(beyond, k), 2),
+            format!("{ratio} ({paper_ratio:.2}x)"),
+        );
+    }
+    let extra =
+        |f: fn(&AlgorithmSummary) -> String| [base, paper, beyond].map(|s| s.map_or("-".to_string(), f));
+    let completed = extra(|s| format!("{:.0}%", 100.0 * s.completed_fraction));
+    let walls = extra(|s| format!("{:.2}", s.wall_contacts));
+    let landing = extra(|s| opt(s.landing_speed_m_s, 2));
+    for (name, v) in [
+        ("completed", completed),
+        ("wall contacts", walls),
+        ("landing (m/s)", landing),
+    ] {
+        println!(
+            "{:<18} {:>9} {:>9} {:>9} {:>9} {:>9}",
+            name, "", v[0], "", v[1], v[2]
+        );
+    }
+    println!();
+}
