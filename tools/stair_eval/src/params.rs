@@ -35,10 +35,6 @@ pub struct WiringParams {
     /// Absolute measurements (tilt, headings) are held back until the gyros have run this long, so
     /// the estimator initialises from a still robot and measures the gyro biases from rest.
     pub rest_before_fusing_s: f64,
-    /// The laser's wall across the direction of travel is taken as the wall at the top of the
-    /// flight only while the pitch is within this of the flight's design inclination (the scan plane
-    /// is then parallel to the flight and cannot meet a riser or a tread), deg.
-    pub wall_ahead_pitch_tolerance_deg: f64,
 }
 
 /// Compute time of each perception step: from the moment its input reaches the software to the
@@ -80,6 +76,7 @@ pub struct ControllerOverrides {
     pub landing_wall_m: Option<f64>,
     pub damping_ratio: Option<f64>,
     pub natural_frequency_rad_s: Option<f64>,
+    pub max_yaw_rate_deg_s: Option<f64>,
     pub engage_ln_ratio: Option<f64>,
     pub release_ln_ratio: Option<f64>,
     pub reference_angle_deg: Option<f64>,
@@ -104,6 +101,7 @@ impl ControllerOverrides {
             &mut p.heading.natural_frequency_rad_s,
             self.natural_frequency_rad_s,
         );
+        set(&mut p.heading.max_yaw_rate_deg_s, self.max_yaw_rate_deg_s);
         set(&mut p.centering.engage_ln_ratio, self.engage_ln_ratio);
         set(&mut p.centering.release_ln_ratio, self.release_ln_ratio);
         set(&mut p.centering.reference_angle_deg, self.reference_angle_deg);
@@ -123,12 +121,6 @@ impl Validate for EvalParams {
 impl Validate for WiringParams {
     fn validate(&self, v: &mut Validator) {
         v.range("rest_before_fusing_s", self.rest_before_fusing_s, 0.0, 10.0);
-        v.range(
-            "wall_ahead_pitch_tolerance_deg",
-            self.wall_ahead_pitch_tolerance_deg,
-            0.1,
-            20.0,
-        );
     }
 }
 
@@ -143,5 +135,47 @@ impl Validate for DelayParams {
 impl Validate for Profile {
     fn validate(&self, v: &mut Validator) {
         v.range("vision_rate_hz", self.vision_rate_hz, 0.1, 30.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_override_replaces_its_value_and_nothing_else() {
+        let dir = stair_config::ConfigDir::at(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config"));
+        let base: ControllerParams = dir.load(controller::CONFIG_FILE).unwrap();
+        assert_eq!(ControllerOverrides::default().apply(&base), base);
+        let o = ControllerOverrides {
+            climb_m_s: Some(1.01),
+            landing_m_s: Some(0.11),
+            accel_m_s2: Some(2.01),
+            slow_down_wall_m: Some(2.51),
+            landing_wall_m: Some(1.51),
+            damping_ratio: Some(0.81),
+            natural_frequency_rad_s: Some(6.01),
+            max_yaw_rate_deg_s: Some(101.0),
+            engage_ln_ratio: Some(0.61),
+            release_ln_ratio: Some(0.21),
+            reference_angle_deg: Some(8.01),
+        };
+        let p = o.apply(&base);
+        let got = [
+            p.speeds.climb_m_s,
+            p.speeds.landing_m_s,
+            p.speeds.accel_m_s2,
+            p.sequencer.slow_down_wall_m,
+            p.sequencer.landing_wall_m,
+            p.heading.damping_ratio,
+            p.heading.natural_frequency_rad_s,
+            p.heading.max_yaw_rate_deg_s,
+            p.centering.engage_ln_ratio,
+            p.centering.release_ln_ratio,
+            p.centering.reference_angle_deg,
+        ];
+        let want = [1.01, 0.11, 2.01, 2.51, 1.51, 0.81, 6.01, 101.0, 0.61, 0.21, 8.01];
+        assert_eq!(got, want);
+        assert_eq!(p.baseline, base.baseline, "the baseline is never overridden");
     }
 }

@@ -119,7 +119,6 @@ pub struct Stack {
     filter: Option<AttitudeFilter>,
     controller: Controller,
     tilt_sigma_rad: f64,
-    inclination_rad: f64,
     pending: DelayLine<Observation>,
     first_gyro_s: Option<f64>,
     gyro_z_rad_s: f64,
@@ -195,7 +194,6 @@ impl Stack {
             filter: pipeline.use_filter.then(|| AttitudeFilter::new(*filter)),
             controller,
             tilt_sigma_rad,
-            inclination_rad: pipeline.controller.stair_inclination_deg.to_radians(),
             wiring: eval.wiring.clone(),
             delays: eval.delays.clone(),
             pipeline,
@@ -326,16 +324,11 @@ impl Stack {
         }
         let _ = f.update_heading(&wiring::laser_heading(walls, stamp));
         self.laser_centre = wiring::laser_centre(walls).map(|c| Stamped::new(stamp, c));
-        if self.pipeline.landing_slow_down
-            && let Some(est) = f.estimate()
-            && wiring::wall_ahead_plausible(
-                est.pitch_rad,
-                self.inclination_rad,
-                self.wiring.wall_ahead_pitch_tolerance_deg.to_radians(),
-            )
-            && let Some(d) = walls.wall_ahead_m()
-        {
-            self.wall_ahead = Some(Stamped::new(stamp, d));
+        // As the controller process: the latest scan's wall ahead, if it has one. (The sequencer
+        // uses it only on the flight; there, with the scan plane parallel to the flight, the across
+        // segment is the wall at the top of the landing.)
+        if self.pipeline.landing_slow_down {
+            self.wall_ahead = walls.wall_ahead_m().map(|d| Stamped::new(stamp, d));
         }
     }
 

@@ -66,15 +66,6 @@ pub fn vision_centre(edges: &StairEdges) -> Option<f64> {
         .map(f64::ln)
 }
 
-/// The laser's wall ahead ([`LaserWalls::wall_ahead_m`]: the nearest segment across the flight) is
-/// the wall at the top only while the scan plane lies parallel to the flight, pitch within a few
-/// degrees of its inclination: pitched less (mounting, cresting) the plane meets a riser, a tread or
-/// the landing floor across the direction of travel, which the sequencer would take for the top
-/// wall and slow down for, latched, for the rest of the climb.
-pub fn wall_ahead_plausible(pitch_rad: f64, inclination_rad: f64, tolerance_rad: f64) -> bool {
-    (pitch_rad - inclination_rad).abs() <= tolerance_rad
-}
-
 /// The heading the controller acts on: the support-plane yaw, i.e. the direction of the
 /// staircase's y axis seen in the body's x-y plane (the same quantity laser and vision measure and
 /// the gravity torque depends on), not the ZYX yaw of the estimate, which differs on a slope by
