@@ -85,7 +85,7 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 
 fn row(label: &str, c: &ClimbSummary) -> String {
     format!(
-        "{label:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  {:>8}  {:?}",
+        "{label:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  {:>7}  {:?}",
         opt(c.v_eff_cm_s, 1),
         opt(c.theta_rms_deg, 2),
         opt(c.ln_dl_dr_rms, 3),
@@ -99,18 +99,18 @@ fn row(label: &str, c: &ClimbSummary) -> String {
 fn print_climbs(s: &AlgorithmSummary) {
     println!("{} ({} climbs)", s.algorithm, s.runs);
     println!(
-        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  outcome",
-        "seed", "V_eff", "th_RMS", "ln_RMS", "walls", "completed"
+        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  {:>7}  outcome",
+        "seed", "V_eff", "th_RMS", "ln_RMS", "walls", "completed", "landing"
     );
     println!(
-        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  {:>8}",
-        "", "cm/s", "deg", "", "", "", "landing m/s"
+        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  {:>7}",
+        "", "cm/s", "deg", "", "", "", "m/s"
     );
     for c in &s.climbs {
         println!("{}", row(&c.seed.to_string(), c));
     }
     println!(
-        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5.2}  {:>8.0}%  {:>8}",
+        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5.2}  {:>8.0}%  {:>7}",
         "mean",
         opt(s.v_eff_cm_s, 1),
         opt(s.theta_rms_deg, 2),
