@@ -47,7 +47,9 @@ pub struct Pipeline {
 impl Pipeline {
     /// The pipeline of `algorithm`: its profile in `eval` applied to `base` (config/controller.toml).
     pub fn new(algorithm: Algorithm, eval: &EvalParams, base: &ControllerParams) -> Self {
-        let every_frame = |hz: f64| (hz < 29.999).then_some(hz);
+        // At the camera's own 30 Hz every frame is taken without a decimator: frames land on the
+        // 1 ms physics grid up to a millisecond early, and a fixed 30 Hz grid would drop them.
+        let decimated = |hz: f64| (hz < 29.999).then_some(hz);
         match algorithm {
             Algorithm::Baseline => Self {
                 algorithm,
@@ -66,7 +68,7 @@ impl Pipeline {
                 };
                 Self {
                     algorithm,
-                    vision_rate_hz: every_frame(p.vision_rate_hz),
+                    vision_rate_hz: decimated(p.vision_rate_hz),
                     use_laser: p.use_laser,
                     use_filter: true,
                     fuse_at_measurement_time: p.fuse_at_measurement_time,
