@@ -1,7 +1,6 @@
 //! The supervisor test rig: a private namespace, a process set of fake services, the supervisor
 //! started on it, and an observer of the set's heartbeats, lifecycle and permit.
 
-
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 use std::time::Duration;
