@@ -16,6 +16,19 @@ fn runtime(ns: &Namespace, name: &str) -> Runtime {
     Runtime::start(name, &ns.ipc, RuntimeOptions::default()).expect("runtime starts")
 }
 
+/// Start a peer publishing gyro samples at 1 kHz until stopped, once it reports its publisher ready.
+fn spawn_gyro_publisher(ns: &mut Namespace) -> usize {
+    let mut cmd = ns.command(PEER);
+    cmd.args(["publish", "--topic", "gyro", "--interval-ms", "1"]);
+    let p = ns.spawn(cmd);
+    let mut ready = String::new();
+    BufReader::new(ns.child(p).stdout.as_mut().unwrap())
+        .read_line(&mut ready)
+        .unwrap();
+    assert_eq!(ready.trim(), "ready");
+    p
+}
+
 #[test]
 fn samples_cross_processes_in_order_with_stamped_headers() {
     let mut ns = Namespace::new("order");
@@ -55,14 +68,7 @@ fn samples_cross_processes_in_order_with_stamped_headers() {
 #[test]
 fn a_late_subscriber_joins_a_running_stream() {
     let mut ns = Namespace::new("late");
-    let mut cmd = ns.command(PEER);
-    cmd.args(["publish", "--topic", "gyro", "--interval-ms", "1"]);
-    let p = ns.spawn(cmd);
-    let mut ready = String::new();
-    BufReader::new(ns.child(p).stdout.as_mut().unwrap())
-        .read_line(&mut ready)
-        .unwrap();
-    assert_eq!(ready.trim(), "ready");
+    spawn_gyro_publisher(&mut ns);
     std::thread::sleep(Duration::from_millis(200));
     let rt = runtime(&ns, "late-sub");
     let sub = rt.subscriber(&topics::GYRO, None).unwrap();
@@ -238,13 +244,7 @@ fn a_silent_input_wakes_the_loop_through_its_deadline() {
 #[test]
 fn sigterm_ends_a_process_cleanly() {
     let mut ns = Namespace::new("term");
-    let mut cmd = ns.command(PEER);
-    cmd.args(["publish", "--topic", "gyro", "--interval-ms", "1"]);
-    let p = ns.spawn(cmd);
-    let mut ready = String::new();
-    BufReader::new(ns.child(p).stdout.as_mut().unwrap())
-        .read_line(&mut ready)
-        .unwrap();
+    let p = spawn_gyro_publisher(&mut ns);
     ns.signal(p, libc::SIGTERM);
     let (_, err, code) = ns.wait(p, Duration::from_secs(5)).expect("exits on SIGTERM");
     assert_eq!(code, Some(0), "{err}");
