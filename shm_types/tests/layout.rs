@@ -44,7 +44,7 @@ pinned! {
     LatencySnapshot => (8288, 8, "stair.LatencySnapshot.v1"),
     LifecycleRequest => (48, 8, "stair.LifecycleRequest.v1"),
     LifecycleResponse => (48, 8, "stair.LifecycleResponse.v1"),
-    SimTruth => (104, 8, "stair.SimTruth.v1"),
+    SimTruth => (112, 8, "stair.SimTruth.v2"),
     SimFault => (56, 8, "stair.SimFault.v1"),
     SimDevices => (160, 1, "stair.SimDevices.v1"),
     BenchSmall => (64, 8, "stair.BenchSmall.v1"),
