@@ -4,14 +4,15 @@
 
 use stair_config::robot::RobotModel;
 
-use crate::metrics::{ClimbReport, MetricAccumulator, Outcome};
+use crate::ending::Referee;
+use crate::metrics::{ClimbReport, MetricAccumulator};
 use crate::scenario::Scenario;
 use crate::sensors::camera::Frame;
 use crate::sensors::gyro::GyroSample;
 use crate::sensors::laser::Scan;
 use crate::sensors::tilt::TiltSample;
 use crate::simulator::{Delivery, Simulator};
-use crate::vehicle::{Command, Phase};
+use crate::vehicle::Command;
 
 /// The robot's software as the simulator sees it. Every callback gets `t`, the simulated time at
 /// which the sample reaches the software (its `measured_s` says when it was taken); samples arrive
@@ -41,6 +42,20 @@ pub fn run_climb(
     seed: u64,
     autonomy: &mut impl Autonomy,
 ) -> ClimbReport {
+    run_climb_observed(scenario, robot, seed, autonomy, &mut |_, _| {})
+}
+
+/// [`run_climb`], with `observe(simulator, autonomy)` called after each physics step once the
+/// step's samples are delivered: for scoring the software's internal state (its attitude
+/// estimate, its gyro bias estimates) against what only the simulator knows (the true attitude,
+/// `Simulator::gyro().bias_deg_s`). The observer sees both; the autonomy still sees only samples.
+pub fn run_climb_observed<A: Autonomy>(
+    scenario: &Scenario,
+    robot: &RobotModel,
+    seed: u64,
+    autonomy: &mut A,
+    observe: &mut dyn FnMut(&Simulator, &A),
+) -> ClimbReport {
     let mut sim = Simulator::new(scenario, robot, seed);
     let run = &scenario.run;
     let dt = sim.physics_step();
@@ -52,9 +67,7 @@ pub fn run_climb(
     let mut cmd = Command::default();
     let mut out = Vec::with_capacity(8);
     let mut series = Vec::new();
-    let mut best_x = sim.start.0;
-    let mut best_x_t = 0.0;
-    let mut still_on_landing = 0.0;
+    let mut referee = Referee::new(run, sim.start.0);
     let mut step: u64 = 0;
     let outcome = loop {
         let t = sim.time();
@@ -78,41 +91,15 @@ pub fn run_climb(
                 }
             }
         }
+        observe(&sim, autonomy);
         step += 1;
         let truth = sim.truth();
         metrics.add(&truth, dt);
         if step.is_multiple_of(truth_every) {
             series.push(truth);
         }
-        if truth.x > best_x + run.stuck_progress_m {
-            best_x = truth.x;
-            best_x_t = t;
-        }
-        if truth.phase == Phase::Landing && truth.speed.abs() < run.stopped_speed_m_s {
-            still_on_landing += dt;
-        } else {
-            still_on_landing = 0.0;
-        }
-        if still_on_landing >= 0.3 {
-            break Outcome::ReachedTop;
-        }
-        if truth.pitch.abs() > run.max_pitch_deg.to_radians()
-            || truth.roll.abs() > run.max_roll_deg.to_radians()
-        {
-            break Outcome::Tipped;
-        }
-        let on_stairs =
-            matches!(truth.phase, Phase::Mounting | Phase::Flight | Phase::Cresting) && truth.x > 0.0;
-        if (on_stairs && truth.heading.abs() > run.max_heading_deg.to_radians())
-            || truth.x < sim.start.0 - 1.0
-        {
-            break Outcome::LeftFlight;
-        }
-        if t - best_x_t > run.stuck_time_s {
-            break Outcome::Stuck;
-        }
-        if t >= run.max_time_s {
-            break Outcome::TimedOut;
+        if let Some(outcome) = referee.check(&truth, dt) {
+            break outcome;
         }
     };
     let truth = sim.truth();

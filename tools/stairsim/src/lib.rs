@@ -6,16 +6,18 @@
 //! scenario in `config/scenarios/`, which no algorithm may read.
 
 pub mod devices;
+pub mod ending;
 pub mod fast;
 pub mod geometry;
 pub mod metrics;
+pub mod realtime;
 pub mod scenario;
 pub mod sensors;
 pub mod simulator;
 pub mod truth;
 pub mod vehicle;
 
-pub use fast::{Autonomy, run_climb};
+pub use fast::{Autonomy, run_climb, run_climb_observed};
 pub use geometry::Staircase;
 pub use metrics::{ClimbReport, Outcome};
 pub use scenario::Scenario;

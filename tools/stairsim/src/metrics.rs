@@ -31,6 +31,8 @@ pub enum Outcome {
     /// Turned sideways on the flight beyond `max_heading_deg`, or slid back off the stairs.
     LeftFlight,
     TimedOut,
+    /// Realtime only: stopped by SIGINT or SIGTERM before any other outcome.
+    Interrupted,
 }
 
 /// Result of one climb.

@@ -56,6 +56,7 @@ pub struct Simulator {
     camera_k: u64,
     pending: VecDeque<(f64, Delivery)>,
     spare_frames: Vec<Frame>,
+    serial_delays: bool,
     last_position: Vector3<f64>,
     last_velocity: Vector3<f64>,
     /// Start pose actually used (x, y, heading), after the per-seed perturbation.
@@ -92,6 +93,7 @@ impl Simulator {
             camera_k: 0,
             pending: VecDeque::new(),
             spare_frames: Vec::new(),
+            serial_delays: true,
             last_position: Vector3::zeros(),
             last_velocity: Vector3::zeros(),
             start,
@@ -147,6 +149,15 @@ impl Simulator {
         Truth::of(&self.vehicle)
     }
 
+    /// Whether the serial lines' transmission delays are modelled here (the default: tilt words and
+    /// laser telegrams are delivered when their last byte would have arrived). The realtime binary
+    /// turns this off: there the samples go to device emulators on paced pseudo-terminals, the line
+    /// itself takes that time, and modelling it here too would count it twice. Off, a tilt sample
+    /// is handed over when measured and a scan when its sweep is complete.
+    pub fn set_serial_line_delays(&mut self, modelled: bool) {
+        self.serial_delays = modelled;
+    }
+
     /// Give a delivered frame's buffer back for reuse.
     pub fn recycle_frame(&mut self, frame: Frame) {
         if self.spare_frames.len() < 4 {
@@ -185,11 +196,20 @@ impl Simulator {
         if t + eps >= (self.tilt_k + 1) as f64 * self.tilt.period_s {
             self.tilt_k += 1;
             let s = self.tilt.sample(t);
-            self.queue(t + self.tilt.delivery_delay_s, Delivery::Tilt(s));
+            let delay = if self.serial_delays {
+                self.tilt.delivery_delay_s
+            } else {
+                0.0
+            };
+            self.queue(t + delay, Delivery::Tilt(s));
         }
         if t + eps >= self.laser.acquisition_time(self.laser_k) {
             let scan = self.laser.scan(t, self.vehicle.staircase(), &pose);
-            let at = self.laser.delivery_time(self.laser_k).max(t);
+            let at = if self.serial_delays {
+                self.laser.delivery_time(self.laser_k).max(t)
+            } else {
+                t
+            };
             self.laser_k += 1;
             self.queue(at, Delivery::Scan(scan));
         }

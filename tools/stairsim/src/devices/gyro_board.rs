@@ -55,6 +55,13 @@ impl GyroBoard {
         }
         // Keep the board's own clock: a late tick sends one frame, not a burst.
         self.next_ns = (self.next_ns + self.period_ns).max(now_ns + self.period_ns / 2);
+        self.sample(rates_deg_s)
+    }
+
+    /// One sample now, off the board's own schedule: the realtime simulator clocks the board from
+    /// the physics' gyro samples (each already the mean rate over its interval), so each physics
+    /// sample becomes exactly one frame, none repeated or skipped by two clocks beating.
+    pub fn sample(&mut self, rates_deg_s: [f64; 3]) -> Option<CanFrame> {
         for axis in 0..3 {
             if !self.faults.stuck[axis] {
                 self.held[axis] = None;

@@ -58,6 +58,21 @@ pub enum Phase {
     Landing,
 }
 
+impl Phase {
+    /// The phase's code on the wire (`SimTruth::phase`): the one mapping from this enum to
+    /// `shm_types::SimPhase`'s codes, so readers of the truth topic decode it without this crate.
+    pub fn code(self) -> u8 {
+        use shm_types::SimPhase;
+        match self {
+            Phase::Approach => SimPhase::APPROACH,
+            Phase::Mounting => SimPhase::MOUNTING,
+            Phase::Flight => SimPhase::FLIGHT,
+            Phase::Cresting => SimPhase::CRESTING,
+            Phase::Landing => SimPhase::LANDING,
+        }
+    }
+}
+
 /// The complete mechanical state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct VehicleState {
