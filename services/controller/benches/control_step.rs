@@ -46,7 +46,7 @@ fn climbing(robot: &RobotModel, p: &ControllerParams, algorithm: Algorithm) -> (
     let mut t = 0.0;
     while c.phase() != Phase::Climb {
         c.step(&inputs(t));
-        t += p.period_s();
+        t += p.period_s(robot.sensors.gyro.rate_hz);
     }
     (c, t)
 }
@@ -59,7 +59,7 @@ fn bench(cr: &mut Criterion) {
     ] {
         let (start, t0) = climbing(&robot, &p, algorithm);
         let (mut c, mut t) = (start.clone(), t0);
-        let dt = p.period_s();
+        let dt = p.period_s(robot.sensors.gyro.rate_hz);
         cr.bench_function(name, |b| {
             b.iter(|| {
                 t += dt;
@@ -75,7 +75,14 @@ fn bench(cr: &mut Criterion) {
     }
     cr.bench_function("design_at_startup", |b| {
         let model = HeadingModel::new(&robot, p.stair_inclination_deg.to_radians());
-        b.iter(|| HeadingDesign::new(black_box(&model), &p.heading, p.period_s()).expect("design"))
+        b.iter(|| {
+            HeadingDesign::new(
+                black_box(&model),
+                &p.heading,
+                p.period_s(robot.sensors.gyro.rate_hz),
+            )
+            .expect("design")
+        })
     });
 }
 

@@ -89,7 +89,7 @@ impl Controller {
         params: &ControllerParams,
         algorithm: Algorithm,
     ) -> Result<Self, DesignError> {
-        let period_s = params.period_s();
+        let period_s = params.period_s(robot.sensors.gyro.rate_hz);
         let model = HeadingModel::new(robot, params.stair_inclination_deg.to_radians());
         let design = HeadingDesign::new(&model, &params.heading, period_s)?;
         let heading = HeadingController::new(&design, &params.heading);

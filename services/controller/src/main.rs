@@ -42,6 +42,7 @@ fn main() -> anyhow::Result<()> {
     let vision = rt.subscriber(&topics::VISION_EDGES, None)?;
     let tracks = rt.publisher(&topics::TRACK_COMMAND)?;
     let period_s = control.period_s();
+    let gyro_period_s = 1.0 / robot.sensors.gyro.rate_hz;
     let period_hist = rt
         .telemetry()
         .histogram(shm_types::LatencyKind::PERIOD, topics::TRACK_COMMAND.name);
@@ -80,8 +81,9 @@ fn main() -> anyhow::Result<()> {
                     return Ok(Flow::Continue);
                 };
                 let t = secs(h.acquired_ns);
-                // Decimate to the control rate (half a gyro period of slack for jitter).
-                if last_step.is_some_and(|last| t - last < period_s * 0.9) {
+                // Decimate to the control period, a whole number of gyro periods (half a gyro
+                // period of slack for the gyro's own jitter).
+                if last_step.is_some_and(|last| t - last < period_s - 0.5 * gyro_period_s) {
                     return Ok(Flow::Continue);
                 }
                 last_step = Some(t);

@@ -146,9 +146,16 @@ pub struct InputLimits {
 }
 
 impl ControllerParams {
-    /// Control period T in seconds.
-    pub fn period_s(&self) -> f64 {
-        1.0 / self.rate_hz
+    /// Control period T in seconds on a robot whose gyros sample at `gyro_rate_hz`: the whole
+    /// number of gyro periods nearest to 1 / `rate_hz`.
+    ///
+    /// The controller steps on attitude estimates, which come at the gyro rate, so it can only run
+    /// at a divisor of that rate; the model is discretised at the period it really runs at (200 Hz
+    /// gyros and the paper's 30 Hz give 7 gyro periods, 35 ms, 28.6 Hz), so there is no period
+    /// jitter by design and no mismatch between the design and the loop.
+    pub fn period_s(&self, gyro_rate_hz: f64) -> f64 {
+        let ratio = (gyro_rate_hz / self.rate_hz).round().max(1.0);
+        ratio / gyro_rate_hz
     }
 }
 

@@ -31,7 +31,7 @@ fn controller() -> Controller {
 fn bad_attitude_is_held_for_the_configured_time_then_stopped_then_recovered() {
     let p = common::params();
     let mut c = controller();
-    let dt = p.period_s();
+    let dt = c.period_s();
     let mut last_good = None;
     for k in 0..60 {
         last_good = Some(c.step(&good(k as f64 * dt)));

@@ -28,7 +28,7 @@ fn climb(p: &ControllerParams, algorithm: Algorithm, y0: f64, theta0: f64, secon
         theta: vec![],
         phases: vec![],
     };
-    let dt = p.period_s();
+    let dt = common::period(p);
     for k in 0..(seconds * p.rate_hz) as usize {
         let t = k as f64 * dt;
         if k % (p.rate_hz as usize / 10) == 0 {

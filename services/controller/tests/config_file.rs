@@ -12,7 +12,8 @@ fn the_shipped_config_loads_and_designs_a_controller() {
     assert_eq!(p.algorithm, Algorithm::ModelBased);
     assert_eq!(p.rate_hz, 30.0);
     let c = Controller::new(&common::robot(), &p).expect("design");
-    assert!((c.period_s() - 1.0 / 30.0).abs() < 1e-15);
+    // 30 Hz on 200 Hz gyros: the nearest whole number of gyro periods, 7 (35 ms).
+    assert!((c.period_s() - 7.0 / 200.0).abs() < 1e-15, "{}", c.period_s());
     let b = Controller::with_algorithm(&common::robot(), &p, Algorithm::Baseline).unwrap();
     assert_eq!(b.algorithm(), Algorithm::Baseline);
 }

@@ -10,7 +10,7 @@ use nalgebra::{Complex, Vector2};
 
 fn design(p: &ControllerParams) -> (HeadingModel, HeadingDesign) {
     let m = common::model(p);
-    let d = HeadingDesign::new(&m, &p.heading, p.period_s()).expect("design");
+    let d = HeadingDesign::new(&m, &p.heading, (1.0 / p.rate_hz)).expect("design");
     (m, d)
 }
 
@@ -25,7 +25,7 @@ fn closed_loop_poles_land_where_the_config_puts_them_at_every_rate() {
         let p = common::params_at(rate);
         let (_, d) = design(&p);
         let eig = sorted(d.closed_loop().complex_eigenvalues().iter().copied().collect());
-        let want = sorted(discrete_poles(&p.heading, p.period_s()).to_vec());
+        let want = sorted(discrete_poles(&p.heading, (1.0 / p.rate_hz)).to_vec());
         for (e, w) in eig.iter().zip(&want) {
             // Relative to the distance from z = 1 (at 1 kHz all poles crowd near 1).
             let scale = (Complex::new(1.0, 0.0) - w).norm();
@@ -37,7 +37,7 @@ fn closed_loop_poles_land_where_the_config_puts_them_at_every_rate() {
         // And back in the s plane: ln(z) / T gives the configured zeta and omega_n.
         let s = want
             .iter()
-            .map(|z| z.ln() / p.period_s())
+            .map(|z| z.ln() / (1.0 / p.rate_hz))
             .find(|s| s.im > 0.0)
             .unwrap();
         assert!((s.norm() - p.heading.natural_frequency_rad_s).abs() < 1e-9);
@@ -57,7 +57,7 @@ fn zoh_matches_a_fine_rk4_integration_of_the_continuous_model() {
         ];
         for (x0, u, tau) in cases {
             let discrete = d.discrete.step(&x0, u, tau);
-            let fine = common::integrate(&m, &x0, u, tau, p.period_s(), 2000);
+            let fine = common::integrate(&m, &x0, u, tau, (1.0 / p.rate_hz), 2000);
             let err = (discrete - fine).amax();
             assert!(
                 err < 1e-10 * (1.0 + fine.amax()),
@@ -69,7 +69,7 @@ fn zoh_matches_a_fine_rk4_integration_of_the_continuous_model() {
         for k in 0..(rate as usize) {
             let u = 0.3 * (k as f64 * 0.1).sin();
             xd = d.discrete.step(&xd, u, 0.0);
-            xc = common::integrate(&m, &xc, u, 0.0, p.period_s(), 50);
+            xc = common::integrate(&m, &xc, u, 0.0, (1.0 / p.rate_hz), 50);
         }
         assert!((xd - xc).amax() < 1e-9, "{rate} Hz after 1 s: {xd} vs {xc}");
     }
@@ -84,7 +84,7 @@ fn the_open_loop_diverges_on_the_slope() {
     let eig = d.discrete.phi.complex_eigenvalues();
     let z = eig.iter().map(|z| z.re).fold(f64::MIN, f64::max);
     assert!(
-        (z - (unstable * p.period_s()).exp()).abs() < 1e-12,
+        (z - (unstable * (1.0 / p.rate_hz)).exp()).abs() < 1e-12,
         "discrete pole e^(sT)"
     );
     // 1 deg of heading error, no steering: it grows by itself.
@@ -113,7 +113,7 @@ fn closed_loop(
     let mut trace = Vec::new();
     for _ in 0..(seconds * p.rate_hz) as usize {
         let u = c.step(x[0], x[1], r).yaw_rate_cmd_rad_s;
-        x = common::integrate(&m, &x, u, tau, p.period_s(), 20);
+        x = common::integrate(&m, &x, u, tau, (1.0 / p.rate_hz), 20);
         trace.push(x[0]);
     }
     (trace, c)
@@ -176,9 +176,9 @@ fn anti_windup_keeps_the_integral_bounded_under_saturation() {
         assert!(out.saturated);
         assert_eq!(out.yaw_rate_cmd_rad_s, -c.max_yaw_rate_rad_s());
     }
-    let unbounded = 3000.0 * p.period_s() * theta;
+    let unbounded = 3000.0 * (1.0 / p.rate_hz) * theta;
     assert!(
-        c.integral().abs() <= p.period_s() * theta,
+        c.integral().abs() <= (1.0 / p.rate_hz) * theta,
         "integral {} (would be {unbounded})",
         c.integral()
     );
@@ -198,7 +198,7 @@ fn a_saturating_disturbance_is_recovered_without_a_windup_overshoot() {
     for k in 0..(8 * 30) {
         let tau = if k < 30 { 50.0 } else { 0.0 };
         let u = c.step(x[0], x[1], 0.0).yaw_rate_cmd_rad_s;
-        x = common::integrate(&m, &x, u, tau, p.period_s(), 20);
+        x = common::integrate(&m, &x, u, tau, (1.0 / p.rate_hz), 20);
         if k > 45 {
             peak_after = peak_after.max(-x[0]);
         }

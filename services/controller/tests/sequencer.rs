@@ -50,8 +50,8 @@ fn run(
     let mut c = Controller::new(&common::robot(), p).unwrap();
     let mut phases = Vec::new();
     let mut trace = Vec::new();
-    for k in 0..(seconds * p.rate_hz) as usize {
-        let t = k as f64 * p.period_s();
+    for k in 0..(seconds / common::period(p)) as usize {
+        let t = k as f64 * common::period(p);
         let cmd = c.step(&inputs(t, pitch(t), wall(t)));
         if phases.last() != Some(&cmd.phase) {
             phases.push(cmd.phase);
@@ -174,7 +174,7 @@ fn the_wall_ahead_slows_the_robot_to_the_landing_speed() {
     for w in climb.windows(2) {
         let dv = w[1].1.forward_speed_m_s - w[0].1.forward_speed_m_s;
         assert!(
-            dv <= 1e-12 && -dv <= p.speeds.accel_m_s2 * p.period_s() + 1e-12,
+            dv <= 1e-12 && -dv <= p.speeds.accel_m_s2 * common::period(&p) + 1e-12,
             "dv {dv}"
         );
     }

@@ -47,3 +47,9 @@ pub fn integrate(
     let h = period / substeps as f64;
     (0..substeps).fold(*x, |x, _| rk4(m, &x, u, tau_d, h))
 }
+
+/// The period a controller with `p` runs at on the configured robot (a whole number of gyro
+/// periods).
+pub fn period(p: &ControllerParams) -> f64 {
+    p.period_s(robot().sensors.gyro.rate_hz)
+}
