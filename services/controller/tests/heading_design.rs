@@ -10,7 +10,7 @@ use nalgebra::{Complex, Vector2};
 
 fn design(p: &ControllerParams) -> (HeadingModel, HeadingDesign) {
     let m = common::model(p);
-    let d = HeadingDesign::new(&m, &p.heading, (1.0 / p.rate_hz)).expect("design");
+    let d = HeadingDesign::new(&m, &p.heading, 1.0 / p.rate_hz).expect("design");
     (m, d)
 }
 
@@ -25,7 +25,7 @@ fn closed_loop_poles_land_where_the_config_puts_them_at_every_rate() {
         let p = common::params_at(rate);
         let (_, d) = design(&p);
         let eig = sorted(d.closed_loop().complex_eigenvalues().iter().copied().collect());
-        let want = sorted(discrete_poles(&p.heading, (1.0 / p.rate_hz)).to_vec());
+        let want = sorted(discrete_poles(&p.heading, 1.0 / p.rate_hz).to_vec());
         for (e, w) in eig.iter().zip(&want) {
             // Relative to the distance from z = 1 (at 1 kHz all poles crowd near 1).
             let scale = (Complex::new(1.0, 0.0) - w).norm();
@@ -57,7 +57,7 @@ fn zoh_matches_a_fine_rk4_integration_of_the_continuous_model() {
         ];
         for (x0, u, tau) in cases {
             let discrete = d.discrete.step(&x0, u, tau);
-            let fine = common::integrate(&m, &x0, u, tau, (1.0 / p.rate_hz), 2000);
+            let fine = common::integrate(&m, &x0, u, tau, 1.0 / p.rate_hz, 2000);
             let err = (discrete - fine).amax();
             assert!(
                 err < 1e-10 * (1.0 + fine.amax()),
@@ -69,7 +69,7 @@ fn zoh_matches_a_fine_rk4_integration_of_the_continuous_model() {
         for k in 0..(rate as usize) {
             let u = 0.3 * (k as f64 * 0.1).sin();
             xd = d.discrete.step(&xd, u, 0.0);
-            xc = common::integrate(&m, &xc, u, 0.0, (1.0 / p.rate_hz), 50);
+            xc = common::integrate(&m, &xc, u, 0.0, 1.0 / p.rate_hz, 50);
         }
         assert!((xd - xc).amax() < 1e-9, "{rate} Hz after 1 s: {xd} vs {xc}");
     }
@@ -113,7 +113,7 @@ fn closed_loop(
     let mut trace = Vec::new();
     for _ in 0..(seconds * p.rate_hz) as usize {
         let u = c.step(x[0], x[1], r).yaw_rate_cmd_rad_s;
-        x = common::integrate(&m, &x, u, tau, (1.0 / p.rate_hz), 20);
+        x = common::integrate(&m, &x, u, tau, 1.0 / p.rate_hz, 20);
         trace.push(x[0]);
     }
     (trace, c)
@@ -198,7 +198,7 @@ fn a_saturating_disturbance_is_recovered_without_a_windup_overshoot() {
     for k in 0..(8 * 30) {
         let tau = if k < 30 { 50.0 } else { 0.0 };
         let u = c.step(x[0], x[1], 0.0).yaw_rate_cmd_rad_s;
-        x = common::integrate(&m, &x, u, tau, (1.0 / p.rate_hz), 20);
+        x = common::integrate(&m, &x, u, tau, 1.0 / p.rate_hz, 20);
         if k > 45 {
             peak_after = peak_after.max(-x[0]);
         }
