@@ -71,17 +71,31 @@ fn main() -> anyhow::Result<()> {
             acquisition::can::process::run(&rt, bus.as_ref(), &cfg, &robot)
         }
         Bus::Laser => {
-            let device = device_path(&rt, args.device.as_deref().unwrap_or(&cfg.laser.device), true)?;
+            let device = device_path(&rt, configured(args.device.as_deref(), &cfg.laser.device), true)?;
             let settings =
                 acquisition::laser::settings(&robot.sensors.laser, &cfg.laser).map_err(anyhow::Error::msg)?;
             acquisition::laser::process::run(&rt, &device, &settings)
         }
         Bus::Tilt => {
-            let device = device_path(&rt, args.device.as_deref().unwrap_or(&cfg.tilt.device), false)?;
+            let device = device_path(&rt, configured(args.device.as_deref(), &cfg.tilt.device), false)?;
             let settings = acquisition::tilt::settings(&robot.sensors.tilt, &cfg.tilt);
             acquisition::tilt::process::run(&rt, &device, &settings)
         }
         Bus::Camera => acquisition::camera::run(&rt, Duration::from_millis(cfg.camera.frame_deadline_ms)),
+    }
+}
+
+/// Set to 1 by the supervisor for every process when the set runs against the simulator.
+const SIM_ENV: &str = "STAIR_SIM";
+
+/// The serial device to open: `--device` if given; against the simulator (`STAIR_SIM=1`) the
+/// simulator's pty ("sim"), so one configuration serves the robot and the simulator; else the
+/// configured path.
+fn configured<'a>(arg: Option<&'a str>, config: &'a str) -> &'a str {
+    match arg {
+        Some(d) => d,
+        None if std::env::var(SIM_ENV).is_ok_and(|v| v == "1") => "sim",
+        None => config,
     }
 }
 
