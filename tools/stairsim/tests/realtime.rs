@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use serialport::{SerialPort, TTYPort};
+use serialport::TTYPort;
 use shm_types::{SimDevices, topics};
 use stair_config::ConfigDir;
 use stair_config::ipc::{IpcConfig, PREFIX_ENV};
