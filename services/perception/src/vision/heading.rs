@@ -12,6 +12,7 @@
 //! the image border is where the step meets a wall; back-projected onto the body plane it gives
 //! that wall's distance from the robot's centre along the flight's lateral direction.
 
+use super::bands;
 use super::camera::CameraModel;
 use super::line::EdgeLine;
 use super::{StairEdge, VisionParams};
@@ -81,8 +82,14 @@ fn weighted_median(items: &mut [(f64, f64)]) -> Option<f64> {
 }
 
 /// Judge the edges (mark the ones used) and compute the frame's heading, variance, figure of merit
-/// and wall distances. `None` when fewer than `min_edges` edges agree.
-pub fn judge(edges: &mut [StairEdge], camera: &CameraModel, params: &VisionParams) -> Option<EdgeVerdict> {
+/// and wall distances. `None` when fewer than `min_edges` edges agree. `polarity[i]` is
+/// [`bands::darker_below`] of `edges[i]` (it pairs the two boundaries of a dark nosing band).
+pub fn judge(
+    edges: &mut [StairEdge],
+    polarity: &[Option<bool>],
+    camera: &CameraModel,
+    params: &VisionParams,
+) -> Option<EdgeVerdict> {
     let merit = |e: &StairEdge| e.horizontal_length_px / e.sigma;
     let mut items: Vec<(f64, f64)> = edges.iter().map(|e| (e.heading_rad, merit(e))).collect();
     let median = weighted_median(&mut items)?;
@@ -109,7 +116,7 @@ pub fn judge(edges: &mut [StairEdge], camera: &CameraModel, params: &VisionParam
         params.heading_sigma_max_deg.to_radians(),
     );
     let variance = (params.variance_per_merit / g).clamp(lo * lo, hi * hi);
-    let (d_left_m, d_right_m) = wall_distances(edges, heading, camera, params);
+    let (d_left_m, d_right_m) = wall_distances(edges, polarity, heading, camera, params);
     Some(EdgeVerdict {
         heading_rad: heading,
         heading_variance_rad2: variance,
@@ -119,7 +126,8 @@ pub fn judge(edges: &mut [StairEdge], camera: &CameraModel, params: &VisionParam
     })
 }
 
-/// Distances of the left and right walls from the used edges' unclipped end points.
+/// Distances of the left and right walls from the used edges' unclipped end points (a dark band's
+/// two boundaries counted once, at the band's contacts: [`bands::wall_contacts`]).
 ///
 /// Where a step meets a wall, its end point's lateral position (along the flight's left
 /// direction, on the body plane) is the wall's distance, the same for every step; an edge broken
@@ -136,6 +144,7 @@ pub fn judge(edges: &mut [StairEdge], camera: &CameraModel, params: &VisionParam
 /// edges was taken for the far wall in about one frame in six).
 fn wall_distances(
     edges: &[StairEdge],
+    polarity: &[Option<bool>],
     heading: f64,
     camera: &CameraModel,
     params: &VisionParams,
@@ -155,17 +164,34 @@ fn wall_distances(
     // How far out any used edge reaches on each side, clipped end points included.
     let (mut reach_left, mut reach_right) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     for e in edges.iter().filter(|e| e.used) {
-        if let Some(d) = lateral(e.start) {
-            reach_left = reach_left.max(d);
-            if inside(e.start) && d > 0.0 {
-                lefts.push(d);
+        for p in [e.start, e.end] {
+            if let Some(d) = lateral(p) {
+                reach_left = reach_left.max(d);
+                reach_right = reach_right.max(-d);
             }
         }
-        if let Some(d) = lateral(e.end) {
-            reach_right = reach_right.max(-d);
-            if inside(e.end) && d < 0.0 {
-                rights.push(-d);
-            }
+    }
+    let contacts = bands::wall_contacts(
+        edges,
+        polarity,
+        camera,
+        params.band_max_gap_px,
+        params.duplicate_angle_deg.to_radians(),
+    );
+    for (start, end) in contacts {
+        if let Some(start) = start
+            && let Some(d) = lateral(start)
+            && inside(start)
+            && d > 0.0
+        {
+            lefts.push(d);
+        }
+        if let Some(end) = end
+            && let Some(d) = lateral(end)
+            && inside(end)
+            && d < 0.0
+        {
+            rights.push(-d);
         }
     }
     lefts.retain(|&d| d >= params.min_wall_distance_m);
@@ -241,7 +267,7 @@ mod tests {
                 edge(&cam, [x, 0.3 + 0.2 * tol * k as f64 / 4.0], [x, -0.6])
             })
             .collect();
-        let (l, r) = wall_distances(&edges, 0.0, &cam, &p);
+        let (l, r) = wall_distances(&edges, &[None; 5][..edges.len()], 0.0, &cam, &p);
         assert!((r.unwrap() - 0.6).abs() < 1e-6, "{r:?}");
         assert!(
             (l.unwrap() - 0.3).abs() < tol,
@@ -255,7 +281,7 @@ mod tests {
         let mut clipped = edge(&cam, [x, y], [x, -0.6]);
         clipped.start = [u_border + 1.0, v];
         edges.push(clipped);
-        let (l, r) = wall_distances(&edges, 0.0, &cam, &p);
+        let (l, r) = wall_distances(&edges, &[None; 5][..edges.len()], 0.0, &cam, &p);
         assert_eq!(l, None, "no left wall in view");
         assert!(
             (r.unwrap() - 0.6).abs() < 1e-6,

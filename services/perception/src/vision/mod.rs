@@ -4,11 +4,14 @@
 //! ([`edges`]) -> chains cut into straight pieces ([`chains`]) -> linking of small collinear edges
 //! ([`link`]) -> straight-line, length and parallel-and-close filters ([`filters`]) -> per-edge
 //! heading `atan(f k / (cos(beta) (v_m - v0)))` with sigma `1 / y_n^2`, the figure of merit
-//! `G = sum(L_h) / sum(sigma)` and the merit-weighted heading ([`heading`], [`camera`]).
+//! `G = sum(L_h) / sum(sigma)` and the merit-weighted heading ([`heading`], [`camera`]) -> wall
+//! distances from the edges' wall contacts, a dark nosing band's two boundaries merged onto the
+//! nosing ([`bands`]).
 //!
 //! Input: a `width x height` 8-bit grayscale frame, row-major. Heading CCW positive relative to
 //! the flight, radians; distances from the robot's centre, metres.
 
+mod bands;
 mod camera;
 mod chains;
 pub mod edges;
@@ -225,7 +228,11 @@ impl StairEdgeDetector {
         let mut edges = Vec::with_capacity(self.lines.len());
         heading::to_stair_edges(&self.lines, &cam, p, &mut edges);
         stats.stair_edges = edges.len();
-        let Some(verdict) = heading::judge(&mut edges, &cam, p) else {
+        let polarity: Vec<Option<bool>> = edges
+            .iter()
+            .map(|e| bands::darker_below(pixels, &cam, e))
+            .collect();
+        let Some(verdict) = heading::judge(&mut edges, &polarity, &cam, p) else {
             return reject(VisionReject::NoStairEdges, stats);
         };
         Ok(StairEdges {

@@ -51,6 +51,10 @@ pub struct VisionParams {
     pub min_horizon_margin_px: f64,
     /// An end point closer than this to the image border is clipped, not a wall contact, px.
     pub border_margin_px: f64,
+    /// Two parallel edges of opposite polarity at most this far apart (px, the lower one darker
+    /// above, the upper one darker below) are the two boundaries of one dark nosing band, which
+    /// meet a wall at the same column (see `bands`).
+    pub band_max_gap_px: f64,
     /// A wall contact closer than this to the robot's centre is not one (the robot is wider), m.
     pub min_wall_distance_m: f64,
     /// End points of different steps within this lateral distance of each other are one wall, m ...
@@ -95,6 +99,7 @@ impl Validate for VisionParams {
         v.range("heading_consensus_deg", self.heading_consensus_deg, 0.1, 45.0);
         v.range("min_horizon_margin_px", self.min_horizon_margin_px, 0.0, 1000.0);
         v.range("border_margin_px", self.border_margin_px, 0.0, 100.0);
+        v.range("band_max_gap_px", self.band_max_gap_px, 0.0, 100.0);
         v.range("min_wall_distance_m", self.min_wall_distance_m, 0.0, 10.0);
         v.range("wall_cluster_m", self.wall_cluster_m, 0.001, 1.0);
         v.range_int("min_wall_contacts", self.min_wall_contacts as u64, 1, 100);
