@@ -76,9 +76,14 @@ pub struct DriveChain {
     /// The controller's process name (must be a `lifecycle` process); activated only once the
     /// estimator is active and OK.
     pub controller: String,
-    /// The estimator counts as lost when no attitude with status OK arrived for this long (after
-    /// it was OK once): the controller is deactivated, the permit revoked, the estimator restarted.
+    /// The estimator counts as lost when no usable attitude (OK or DEGRADED) arrived for this long
+    /// after it was OK once: it is silent, hung or INVALID. The controller is deactivated, the
+    /// permit revoked, the estimator restarted (warm).
     pub estimator_ok_timeout_ms: u64,
+    /// An estimator that is alive but DEGRADED (no absolute heading for a while, tilt disturbed, a
+    /// gyro gap) for longer than this gets the robot stopped (permit revoked) until it is OK again;
+    /// it is not restarted, since a restart cannot bring a lost sensor back.
+    pub estimator_degraded_timeout_ms: u64,
     /// A granted permit expires this long after it was issued unless renewed.
     pub permit_validity_ms: u64,
     /// How often a granted permit is renewed (well inside its validity).
@@ -210,6 +215,12 @@ impl Validate for DriveChain {
         v.range_int(
             "estimator_ok_timeout_ms",
             self.estimator_ok_timeout_ms,
+            10,
+            60_000,
+        );
+        v.range_int(
+            "estimator_degraded_timeout_ms",
+            self.estimator_degraded_timeout_ms,
             10,
             60_000,
         );

@@ -1,10 +1,17 @@
-//! The estimator's health as the drive chain needs it: active, and its attitude status OK recently.
+//! The estimator's health as the drive chain needs it: active, and its attitude usable recently.
 //!
 //! The controller may only act on an attitude the estimator vouches for, so the supervisor
-//! activates the controller only while the estimator is active and its latest OK attitude is
-//! recent. An estimator that was OK and then stays not OK for longer than the timeout is *lost*
-//! (it is restarted and resumes warm from its checkpoint); one that never became OK after a start is
-//! merely not ready, and the chain simply waits, stopped, rather than kill it in a loop.
+//! activates the controller only while the estimator is active, its latest attitude is usable (OK,
+//! or DEGRADED) and recent, and it was OK within the degraded timeout. Two different failures:
+//!
+//! - *lost*: an estimator that was OK and then publishes nothing usable (silent, hung, INVALID) for
+//!   longer than the OK timeout. It is restarted and resumes warm from its checkpoint.
+//! - *degraded too long*: alive, but DEGRADED beyond the degraded timeout (both absolute heading
+//!   sources gone, say). The chain stops the robot until the estimator is OK again; it is not
+//!   restarted, since a restart cannot bring a sensor back and would only lose the state.
+//!
+//! One that never became OK after a start is merely not ready, and the chain simply waits, stopped,
+//! rather than kill it in a loop.
 
 use shm_types::EstimatorStatus;
 
@@ -12,19 +19,24 @@ use shm_types::EstimatorStatus;
 #[derive(Debug, Clone)]
 pub struct EstimatorWatch {
     ok_timeout_ns: u64,
+    degraded_timeout_ns: u64,
     /// When the current instance started (spawned or adopted): older attitudes are its
     /// predecessor's and count for nothing.
     instance_since: u64,
     last_ok_at: Option<u64>,
+    /// The newest OK or DEGRADED attitude (after the first OK).
+    last_usable_at: Option<u64>,
     latest: Option<(EstimatorStatus, u64)>,
 }
 
 impl EstimatorWatch {
-    pub fn new(ok_timeout_ns: u64) -> Self {
+    pub fn new(ok_timeout_ns: u64, degraded_timeout_ns: u64) -> Self {
         Self {
             ok_timeout_ns,
+            degraded_timeout_ns,
             instance_since: 0,
             last_ok_at: None,
+            last_usable_at: None,
             latest: None,
         }
     }
@@ -33,6 +45,7 @@ impl EstimatorWatch {
     pub fn new_instance(&mut self, since_ns: u64) {
         self.instance_since = since_ns;
         self.last_ok_at = None;
+        self.last_usable_at = None;
         self.latest = None;
     }
 
@@ -44,26 +57,31 @@ impl EstimatorWatch {
         if self.latest.is_none_or(|(_, t)| at_ns >= t) {
             self.latest = Some((status, at_ns));
         }
-        if status == EstimatorStatus::OK && self.last_ok_at.is_none_or(|t| at_ns > t) {
+        let newer = |last: Option<u64>| last.is_none_or(|t| at_ns > t);
+        if status == EstimatorStatus::OK && newer(self.last_ok_at) {
             self.last_ok_at = Some(at_ns);
+        }
+        let usable = status == EstimatorStatus::OK || status == EstimatorStatus::DEGRADED;
+        if usable && self.last_ok_at.is_some() && newer(self.last_usable_at) {
+            self.last_usable_at = Some(at_ns);
         }
     }
 
-    /// The estimator may be acted upon: it is active (`running_active`), its last OK attitude is
-    /// within the timeout, and its latest attitude does not say INVALID.
+    /// The estimator may be acted upon: it is active (`running_active`), its latest attitude is
+    /// usable and recent, and it was OK within the degraded timeout.
     pub fn is_ok(&self, now_ns: u64, running_active: bool) -> bool {
+        let within = |t: Option<u64>, limit: u64| t.is_some_and(|t| now_ns.saturating_sub(t) <= limit);
         running_active
-            && self
-                .last_ok_at
-                .is_some_and(|t| now_ns.saturating_sub(t) <= self.ok_timeout_ns)
+            && within(self.last_usable_at, self.ok_timeout_ns)
+            && within(self.last_ok_at, self.degraded_timeout_ns)
             && self.latest.is_none_or(|(s, _)| s != EstimatorStatus::INVALID)
     }
 
-    /// The estimator was OK in this instance and has not been for longer than the timeout while
-    /// still active: lost, to be restarted. Returns how long it has not been OK, ns.
+    /// The estimator was OK in this instance and has published nothing usable for longer than the
+    /// OK timeout while still active: lost, to be restarted. Returns how long, ns.
     pub fn lost_for(&self, now_ns: u64, running_active: bool) -> Option<u64> {
-        let since_ok = now_ns.saturating_sub(self.last_ok_at?);
-        (running_active && since_ok > self.ok_timeout_ns).then_some(since_ok)
+        let since = now_ns.saturating_sub(self.last_usable_at?);
+        (running_active && since > self.ok_timeout_ns).then_some(since)
     }
 }
 
@@ -74,7 +92,7 @@ mod tests {
     const MS: u64 = 1_000_000;
 
     fn watch() -> EstimatorWatch {
-        let mut w = EstimatorWatch::new(300 * MS);
+        let mut w = EstimatorWatch::new(300 * MS, 1_000 * MS);
         w.new_instance(1_000 * MS);
         w
     }
@@ -96,9 +114,33 @@ mod tests {
             w.is_ok(1_500 * MS, true),
             "a short spell of DEGRADED is tolerated"
         );
-        assert!(!w.is_ok(1_501 * MS, true), "but not longer than the timeout");
-        assert_eq!(w.lost_for(1_501 * MS, true), Some(301 * MS));
-        assert_eq!(w.lost_for(1_501 * MS, false), None, "not lost while inactive");
+        assert!(
+            !w.is_ok(1_601 * MS, true),
+            "silent for longer than the OK timeout"
+        );
+        assert_eq!(w.lost_for(1_601 * MS, true), Some(301 * MS));
+        assert_eq!(w.lost_for(1_601 * MS, false), None, "not lost while inactive");
+    }
+
+    #[test]
+    fn degraded_too_long_stops_the_chain_but_is_not_lost() {
+        let mut w = watch();
+        w.on_attitude(EstimatorStatus::OK, 1_100 * MS);
+        for k in 1..=20 {
+            w.on_attitude(EstimatorStatus::DEGRADED, (1_100 + 100 * k) * MS);
+        }
+        assert!(
+            w.is_ok(2_100 * MS, true),
+            "degraded for the whole timeout: still usable"
+        );
+        assert!(!w.is_ok(2_101 * MS, true), "degraded beyond it: the robot stops");
+        assert_eq!(
+            w.lost_for(3_100 * MS, true),
+            None,
+            "alive and publishing: not restarted"
+        );
+        w.on_attitude(EstimatorStatus::OK, 3_200 * MS);
+        assert!(w.is_ok(3_200 * MS, true), "OK again: the chain resumes");
     }
 
     #[test]

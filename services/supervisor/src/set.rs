@@ -131,7 +131,10 @@ impl Supervisor {
             Some(Chain {
                 estimator: find(&c.estimator)?,
                 controller: find(&c.controller)?,
-                watch: EstimatorWatch::new(ms(c.estimator_ok_timeout_ms)),
+                watch: EstimatorWatch::new(
+                    ms(c.estimator_ok_timeout_ms),
+                    ms(c.estimator_degraded_timeout_ms),
+                ),
                 permit: PermitIssuer::new(ms(c.permit_validity_ms), ms(c.permit_renew_period_ms), now_ns),
                 reported_ok: false,
             })

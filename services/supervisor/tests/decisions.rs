@@ -113,12 +113,10 @@ fn killing_the_estimator_revokes_the_permit_at_once_then_the_chain_comes_back() 
 }
 
 #[test]
-fn an_estimator_whose_status_stays_bad_is_lost_and_restarted() {
+fn an_estimator_whose_status_stays_invalid_is_lost_and_restarted() {
     let mut w = up();
     let t = w.now;
-    w.attitude = EstimatorStatus::DEGRADED;
-    w.run_ms(200);
-    assert!(w.permit_valid(), "a short DEGRADED spell is tolerated");
+    w.attitude = EstimatorStatus::INVALID;
     w.run_until(500, |w| {
         w.reports_since(t)
             .iter()
@@ -132,6 +130,37 @@ fn an_estimator_whose_status_stays_bad_is_lost_and_restarted() {
     assert_eq!(w.starts_of("estimator").len(), 2, "killed and started again");
     w.attitude = EstimatorStatus::OK;
     assert!(w.run_until(1_000, World::permit_valid).is_some());
+}
+
+#[test]
+fn an_estimator_degraded_too_long_stops_the_robot_without_a_restart() {
+    let mut w = up();
+    let t = w.now;
+    w.attitude = EstimatorStatus::DEGRADED;
+    w.run_ms(1_000);
+    assert!(
+        w.permit_valid(),
+        "DEGRADED within the degraded timeout is tolerated"
+    );
+    w.run_until(1_000, |w| !w.permit_valid()).expect("permit revoked");
+    let stopped = w.now - t;
+    assert!(
+        (1_500 * MS..=1_800 * MS).contains(&stopped),
+        "{} ms",
+        stopped / MS
+    );
+    w.run_ms(2_000);
+    assert_eq!(
+        w.starts_of("estimator").len(),
+        1,
+        "alive and degraded: not restarted"
+    );
+    assert!(!w.permit_valid());
+    w.attitude = EstimatorStatus::OK;
+    assert!(
+        w.run_until(1_000, World::permit_valid).is_some(),
+        "OK again: the robot may go on"
+    );
 }
 
 #[test]

@@ -44,6 +44,7 @@ window_ms = 60000
 estimator = "estimator"
 controller = "controller"
 estimator_ok_timeout_ms = 300
+estimator_degraded_timeout_ms = 1500
 permit_validity_ms = 200
 permit_renew_period_ms = 50
 
