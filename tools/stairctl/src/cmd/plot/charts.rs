@@ -33,12 +33,15 @@ fn plot_err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow!("drawing: {e}")
 }
 
+/// A named, coloured series of (time, value) points.
+pub type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
+
 /// One time-series panel: lines, dots and the shaded "on the stairs" intervals.
 pub struct Panel<'a> {
     pub title: &'a str,
     pub y_desc: &'a str,
-    pub lines: Vec<(&'a str, RGBColor, Vec<(f64, f64)>)>,
-    pub dots: Vec<(&'a str, RGBColor, Vec<(f64, f64)>)>,
+    pub lines: Vec<Series<'a>>,
+    pub dots: Vec<Series<'a>>,
     pub shade: &'a [(f64, f64)],
 }
 

@@ -144,11 +144,9 @@ fn garbled_files_are_errors_naming_file_and_line() {
     let truth = dir.path().join("truth.csv");
     let text = std::fs::read_to_string(&truth).unwrap();
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
-    lines[2] = lines[2].replacen(",0,0,0.2,", ",0,0,0.2,", 1).replacen(
-        &lines[2].split(',').nth(3).unwrap().to_string(),
-        "north",
-        1,
-    );
+    let mut fields: Vec<&str> = lines[2].split(',').collect();
+    fields[3] = "north";
+    lines[2] = fields.join(",");
     std::fs::write(&truth, lines.join("\n")).unwrap();
     let e = error_of(dir.path());
     assert!(

@@ -45,7 +45,7 @@ pub trait Recordable: Message {
     fn views() -> Vec<View>;
     /// Push `(view index, JSON)` for every view this sample is written to. On `Err`, what was
     /// pushed is still written (a scan's raw view when its Foxglove view is not drawable).
-    fn encode(&self, header: &Header, out: &mut Vec<(usize, Value)>) -> Result<(), Rejected>;
+    fn encode(&self, header: &Header, out: &mut Encoded) -> Result<(), Rejected>;
 }
 
 /// The type's own fields plus its header, as one JSON object.
@@ -74,7 +74,7 @@ macro_rules! written_as_themselves {
             fn views() -> Vec<View> {
                 vec![raw_view::<Self>(concat!("stair.", stringify!($t)))]
             }
-            fn encode(&self, header: &Header, out: &mut Vec<(usize, Value)>) -> Result<(), Rejected> {
+            fn encode(&self, header: &Header, out: &mut Encoded) -> Result<(), Rejected> {
                 out.push((0, with_header(self, header)));
                 Ok(())
             }
@@ -111,7 +111,7 @@ impl Recordable for CameraFrame {
             schema: foxglove::raw_image_schema(),
         }]
     }
-    fn encode(&self, header: &Header, out: &mut Vec<(usize, Value)>) -> Result<(), Rejected> {
+    fn encode(&self, header: &Header, out: &mut Encoded) -> Result<(), Rejected> {
         out.push((0, foxglove::raw_image(self, header.acquired_ns)?));
         Ok(())
     }
@@ -129,19 +129,24 @@ impl Recordable for LaserScan {
         ]
     }
     /// The raw scan is always written; the Foxglove view only when the scan is drawable.
-    fn encode(&self, header: &Header, out: &mut Vec<(usize, Value)>) -> Result<(), Rejected> {
+    fn encode(&self, header: &Header, out: &mut Encoded) -> Result<(), Rejected> {
         out.push((0, with_header(self, header)));
         out.push((1, foxglove::laser_scan(self, header.acquired_ns)?));
         Ok(())
     }
 }
 
+/// What one sample encodes to: (view index, JSON) per channel it is written to.
+pub type Encoded = Vec<(usize, Value)>;
+/// A codec's encoder with the payload type erased.
+pub type EncodeFn = fn(&dyn Any, &Header, &mut Encoded) -> Result<(), Rejected>;
+
 /// A type's codec with the type erased, for a recorder that holds topics of every type.
 #[derive(Debug, Clone, Copy)]
 pub struct Codec {
     pub views: fn() -> Vec<View>,
     pub decimated: bool,
-    pub encode: fn(&dyn Any, &Header, &mut Vec<(usize, Value)>) -> Result<(), Rejected>,
+    pub encode: EncodeFn,
 }
 
 fn codec<T: Recordable>() -> Codec {

@@ -7,11 +7,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use mcap::records::MessageHeader;
-use serde_json::Value;
 use shm_types::{Header, Message, Topic, TopicVisitor, topics};
 use stair_runtime::{Runtime, Subscriber};
 
-use super::codec::{Codec, Rejected, codec_for};
+use super::codec::{Codec, Encoded, Rejected, codec_for};
 
 type McapWriter = mcap::Writer<BufWriter<File>>;
 
@@ -25,6 +24,9 @@ pub struct TopicStats {
     pub written: u64,
     /// Camera samples received but not written (only every Nth is).
     pub decimated: u64,
+    /// Samples missed: gaps in a publisher's sequence numbers (overwritten in the subscriber's
+    /// buffer before a poll took them, or lost upstream).
+    pub lost: u64,
     /// Samples (or one of their views) refused as malformed, by reason.
     pub rejected: BTreeMap<&'static str, u64>,
 }
@@ -49,15 +51,15 @@ impl std::fmt::Display for RecordStats {
         writeln!(f, "{}: {} messages", self.path.display(), self.written())?;
         writeln!(
             f,
-            "{:<28} {:>9} {:>9} {:>9} {:>9}",
-            "topic", "received", "written", "decimated", "rejected"
+            "{:<28} {:>9} {:>9} {:>9} {:>9} {:>9}",
+            "topic", "received", "written", "decimated", "lost", "rejected"
         )?;
         for t in &self.topics {
             let rejected: u64 = t.rejected.values().sum();
             writeln!(
                 f,
-                "{:<28} {:>9} {:>9} {:>9} {:>9}",
-                t.topic, t.received, t.written, t.decimated, rejected
+                "{:<28} {:>9} {:>9} {:>9} {:>9} {:>9}",
+                t.topic, t.received, t.written, t.decimated, t.lost, rejected
             )?;
         }
         for (topic, why) in &self.not_recorded {
@@ -78,7 +80,7 @@ fn reason(r: Rejected) -> &'static str {
 
 /// One topic: its subscriber, its channels and its counters, with the payload type erased.
 trait Tap {
-    fn drain(&mut self, writer: &mut McapWriter, scratch: &mut Vec<(usize, Value)>) -> anyhow::Result<usize>;
+    fn drain(&mut self, writer: &mut McapWriter, scratch: &mut Encoded) -> anyhow::Result<usize>;
     fn stats(&self) -> &TopicStats;
 }
 
@@ -88,15 +90,23 @@ struct TypedTap<T: Message> {
     channels: Vec<u16>,
     /// Write every `every`-th sample (1 unless the codec is decimated).
     every: u64,
+    /// The last sequence number seen per publisher (source), to count gaps.
+    last_seq: BTreeMap<u32, u64>,
     stats: TopicStats,
 }
 
 impl<T: Message> Tap for TypedTap<T> {
-    fn drain(&mut self, writer: &mut McapWriter, scratch: &mut Vec<(usize, Value)>) -> anyhow::Result<usize> {
+    fn drain(&mut self, writer: &mut McapWriter, scratch: &mut Encoded) -> anyhow::Result<usize> {
         let mut written = 0;
         while let Some(sample) = self.sub.receive()? {
             self.stats.received += 1;
-            if (self.stats.received - 1) % self.every != 0 {
+            let h = sample.header();
+            if let Some(prev) = self.last_seq.insert(h.source.0, h.seq)
+                && h.seq > prev + 1
+            {
+                self.stats.lost += h.seq - prev - 1;
+            }
+            if !(self.stats.received - 1).is_multiple_of(self.every) {
                 self.stats.decimated += 1;
                 continue;
             }
@@ -144,7 +154,7 @@ impl<T: Message> Tap for TypedTap<T> {
 pub struct Recorder {
     writer: McapWriter,
     taps: Vec<Box<dyn Tap>>,
-    scratch: Vec<(usize, Value)>,
+    scratch: Encoded,
     path: PathBuf,
     not_recorded: Vec<(&'static str, String)>,
 }
@@ -196,6 +206,7 @@ impl TopicVisitor for Subscribe<'_> {
             codec,
             channels,
             every: if codec.decimated { self.camera_every } else { 1 },
+            last_seq: BTreeMap::new(),
             stats: TopicStats {
                 topic: topic.name,
                 ..TopicStats::default()

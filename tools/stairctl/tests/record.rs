@@ -1,0 +1,211 @@
+//! `stairctl record` end to end: a real recorder process in a private iceoryx2 namespace, samples
+//! published from this test, Ctrl-C, and the MCAP file read back as Foxglove would.
+
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader, Read as _};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use base64::Engine;
+use shm_types::{GyroSample, TiltSample, topics};
+use stair_config::ConfigDir;
+use stair_config::ipc::{IpcConfig, PREFIX_ENV};
+use stair_config::locate::CONFIG_DIR_ENV;
+use stair_runtime::{Publisher, Runtime, Stamp, clock};
+
+const STAIRCTL: &str = env!("CARGO_BIN_EXE_stairctl");
+
+fn config_dir() -> ConfigDir {
+    ConfigDir::at(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config"))
+}
+
+/// The recorder child and the namespace's shared memory, cleaned up whatever the outcome.
+struct Namespace {
+    ipc: IpcConfig,
+    child: Option<Child>,
+}
+
+impl Drop for Namespace {
+    fn drop(&mut self) {
+        if let Some(c) = &mut self.child {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        let _ = stair_runtime::iceoryx::remove_prefix_leftovers(&self.ipc.prefix);
+    }
+}
+
+fn wait_connected<T: shm_types::Message>(p: &Publisher<T>) {
+    let end = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < end {
+        p.update_connections().unwrap();
+        if p.connected_subscribers() > 0 {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    panic!("the recorder never subscribed to {}", p.topic());
+}
+
+#[test]
+fn records_published_samples_until_ctrl_c_and_foxglove_can_read_them() {
+    let mut ipc: IpcConfig = config_dir().load("ipc.toml").unwrap();
+    ipc.prefix = format!("t{}rec_", std::process::id());
+    let mut ns = Namespace { ipc, child: None };
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("run.mcap");
+
+    let child = Command::new(STAIRCTL)
+        .args(["record", file.to_str().unwrap(), "--camera-every", "2"])
+        .env(PREFIX_ENV, &ns.ipc.prefix)
+        .env(CONFIG_DIR_ENV, config_dir().root())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    ns.child = Some(child);
+    // Subscribing to every topic takes a while (two iceoryx2 services each); the recorder says
+    // when it has.
+    let started = Instant::now();
+    let mut stderr = BufReader::new(ns.child.as_mut().unwrap().stderr.take().unwrap());
+    let mut ready = String::new();
+    stderr.read_line(&mut ready).unwrap();
+    assert!(ready.starts_with("recording to"), "{ready}");
+    eprintln!("recorder ready after {:?}", started.elapsed());
+
+    let rt = Runtime::observer("record-test-pub", &ns.ipc).unwrap();
+    let gyro = rt.publisher(&topics::GYRO).unwrap();
+    let tilt = rt.publisher(&topics::TILT).unwrap();
+    let camera = rt.publisher(&topics::CAMERA).unwrap();
+    wait_connected(&gyro);
+    wait_connected(&tilt);
+    wait_connected(&camera);
+
+    let mut sent_gyro = Vec::new();
+    for i in 0..50u32 {
+        let g = GyroSample {
+            rates_rad_s: [0.001 * f64::from(i), -0.5, 1.0 / 3.0],
+            board_seq: 1000 + i,
+            flags: i % 2,
+        };
+        gyro.send(Stamp::sensor(clock::monotonic_ns()), &g).unwrap();
+        sent_gyro.push(g);
+        if i % 2 == 0 && i < 40 {
+            let t = TiltSample {
+                pitch_rad: 0.01 * f64::from(i),
+                valid: 1,
+                ..TiltSample::default()
+            };
+            tilt.send(Stamp::sensor(clock::monotonic_ns()), &t).unwrap();
+        }
+        // Paced so that each subscriber buffer (gyro 8, tilt 4) covers 40 ms without a poll.
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // Camera frames: one buffered per reader, so paced well apart.
+    for i in 0..6u8 {
+        let mut f = camera.loan().unwrap();
+        f.width = 640;
+        f.height = 480;
+        f.frame_number = u32::from(i);
+        f.pixels.fill(i * 40);
+        camera.publish(f, Stamp::sensor(clock::monotonic_ns())).unwrap();
+        std::thread::sleep(Duration::from_millis(60));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+
+    let child = ns.child.as_mut().unwrap();
+    // SAFETY: kill with our child's pid and a valid signal number.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let end = Instant::now() + Duration::from_secs(10);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < end, "stairctl record did not stop on SIGINT");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let out = ns.child.take().unwrap().wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let mut err = String::new();
+    stderr.read_to_string(&mut err).unwrap();
+    assert!(status.success(), "{status}: {err}");
+    assert!(
+        stdout.contains("sensors/gyro") && stdout.contains("sensors/image"),
+        "{stdout}"
+    );
+
+    let gyro_row: Vec<&str> = stdout
+        .lines()
+        .find(|l| l.starts_with("sensors/gyro "))
+        .unwrap()
+        .split_whitespace()
+        .collect();
+    // received, written, decimated, lost, rejected
+    assert_eq!(gyro_row[1..], ["50", "50", "0", "0", "0"], "{stdout}");
+
+    let bytes = std::fs::read(&file).unwrap();
+    // The summary (written by `finish`, so Ctrl-C ended the file properly) lists every topic.
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary section");
+    let channels: BTreeMap<&str, &str> = summary
+        .channels
+        .values()
+        .map(|c| {
+            (
+                c.topic.as_str(),
+                c.schema.as_ref().map_or("", |s| s.name.as_str()),
+            )
+        })
+        .collect();
+    assert_eq!(channels["sensors/gyro"], "stair.GyroSample");
+    assert_eq!(channels["sensors/image"], "foxglove.RawImage");
+    assert_eq!(channels["sensors/scan"], "stair.LaserScan");
+    assert_eq!(channels["sensors/scan/foxglove"], "foxglove.LaserScan");
+    assert!(channels.contains_key("sim/truth") && channels.contains_key("system/heartbeat"));
+
+    let mut by_topic: BTreeMap<String, Vec<mcap::Message>> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        assert_eq!(m.channel.message_encoding, "json");
+        by_topic.entry(m.channel.topic.clone()).or_default().push(m);
+    }
+    let counts: BTreeMap<&str, usize> = by_topic.iter().map(|(k, v)| (k.as_str(), v.len())).collect();
+    assert_eq!(counts.get("sensors/gyro"), Some(&50), "{counts:?}");
+    assert_eq!(counts.get("sensors/tilt"), Some(&20), "{counts:?}");
+    // Every 2nd of 6 frames.
+    assert_eq!(counts.get("sensors/image"), Some(&3), "{counts:?}");
+
+    for (m, sent) in by_topic["sensors/gyro"].iter().zip(&sent_gyro) {
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        assert_eq!(v["board_seq"], sent.board_seq);
+        assert_eq!(v["flags"], sent.flags);
+        let rates: Vec<f64> = serde_json::from_value(v["rates_rad_s"].clone()).unwrap();
+        // Written exactly (shortest round-trip form); serde_json's default parser may be 1 ulp off.
+        for (got, want) in rates.iter().zip(sent.rates_rad_s) {
+            assert!(
+                (got - want).abs() <= f64::EPSILON * want.abs(),
+                "{rates:?} vs {:?}",
+                sent.rates_rad_s
+            );
+        }
+        assert_eq!(m.log_time, v["header"]["published_ns"].as_u64().unwrap());
+        assert_eq!(m.publish_time, v["header"]["acquired_ns"].as_u64().unwrap());
+        assert_eq!(u64::from(m.sequence), v["header"]["seq"].as_u64().unwrap());
+    }
+    let frames: Vec<serde_json::Value> = by_topic["sensors/image"]
+        .iter()
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    for (f, expected_level) in frames.iter().zip([0u8, 80, 160]) {
+        assert_eq!(
+            (f["width"].as_u64(), f["height"].as_u64()),
+            (Some(640), Some(480))
+        );
+        assert_eq!(f["encoding"], "mono8");
+        let pixels = base64::engine::general_purpose::STANDARD
+            .decode(f["data"].as_str().unwrap())
+            .unwrap();
+        assert_eq!(pixels.len(), 640 * 480);
+        assert!(pixels.iter().all(|&p| p == expected_level));
+    }
+}
