@@ -16,6 +16,7 @@
 //! `controller.toml` and `eval.toml`. The glue is in [`wiring`] (library types only, for the
 //! processes to reuse) and [`sim_io`] (the simulator's sample types).
 
+pub mod accuracy;
 pub mod delay;
 pub mod params;
 pub mod run;
@@ -25,6 +26,7 @@ pub mod wiring;
 
 use serde::Serialize;
 
+pub use accuracy::{AccuracyTracker, BiasSample, EstimatorAccuracy};
 pub use params::EvalParams;
 pub use run::{AlgorithmSummary, ClimbSummary, Setup, SetupError};
 pub use stack::{Pipeline, PipelineStats, Stack};

@@ -13,14 +13,19 @@ use perception::PerceptionParams;
 use serde::Serialize;
 use stair_config::robot::RobotModel;
 use stair_config::{ConfigDir, ConfigError};
-use stairsim::{ClimbReport, Outcome, Scenario, run_climb};
+use stairsim::{ClimbReport, Outcome, Scenario, run_climb_observed};
 
 use crate::Algorithm;
+use crate::accuracy::{AccuracyTracker, EstimatorAccuracy};
 use crate::params::EvalParams;
 use crate::stack::{Pipeline, PipelineStats, Stack};
 
 /// The scenario the evaluation climbs (`config/scenarios/<name>.toml`).
 pub const SCENARIO: &str = "paper_staircase";
+
+/// How often the estimator accuracy report samples the gyro bias estimates, s (a plotting
+/// resolution, not a parameter of any algorithm).
+pub const BIAS_SAMPLE_PERIOD_S: f64 = 0.1;
 
 /// Why the evaluation could not be set up.
 #[derive(Debug, thiserror::Error)]
@@ -67,10 +72,17 @@ pub struct ClimbSummary {
     /// The controller's phase when the climb ended (`done` on a completed climb).
     pub controller_phase: &'static str,
     pub pipeline: PipelineStats,
+    /// The estimator against the truth (see [`EstimatorAccuracy`]; `None` without a filter):
+    /// RMS and max |error| of its body-plane heading over the ascent interval, deg.
+    pub estimator_heading_rms_deg: Option<f64>,
+    pub estimator_heading_max_abs_deg: Option<f64>,
+    /// Gyro bias estimate minus true bias (x, y, z), deg/s, at the first estimate and at the end.
+    pub gyro_bias_error_initial_deg_s: Option<[f64; 3]>,
+    pub gyro_bias_error_final_deg_s: Option<[f64; 3]>,
 }
 
 impl ClimbSummary {
-    fn new(r: &ClimbReport, stack: &Stack) -> Self {
+    fn new(r: &ClimbReport, stack: &Stack, accuracy: &EstimatorAccuracy) -> Self {
         Self {
             seed: r.seed,
             outcome: r.outcome,
@@ -85,6 +97,10 @@ impl ClimbSummary {
             duration_s: r.duration_s,
             controller_phase: stack.controller().phase().name(),
             pipeline: stack.stats(),
+            estimator_heading_rms_deg: accuracy.heading_rms_deg,
+            estimator_heading_max_abs_deg: accuracy.heading_max_abs_deg,
+            gyro_bias_error_initial_deg_s: accuracy.bias_error_initial_deg_s(),
+            gyro_bias_error_final_deg_s: accuracy.bias_error_final_deg_s(),
         }
     }
 }
@@ -103,6 +119,10 @@ pub struct AlgorithmSummary {
     /// Mean wall contacts per climb.
     pub wall_contacts: f64,
     pub landing_speed_m_s: Option<f64>,
+    /// The estimator's body-plane heading error RMS over the ascent: mean and worst over the
+    /// climbs that have a filter, deg.
+    pub estimator_heading_rms_deg: Option<f64>,
+    pub estimator_heading_rms_worst_deg: Option<f64>,
     pub climbs: Vec<ClimbSummary>,
 }
 
@@ -128,6 +148,11 @@ impl AlgorithmSummary {
             },
             wall_contacts: m(|c| Some(f64::from(c.wall_contacts))).unwrap_or(0.0),
             landing_speed_m_s: m(|c| c.landing_speed_m_s),
+            estimator_heading_rms_deg: m(|c| c.estimator_heading_rms_deg),
+            estimator_heading_rms_worst_deg: climbs
+                .iter()
+                .filter_map(|c| c.estimator_heading_rms_deg)
+                .reduce(f64::max),
             climbs,
         }
     }
@@ -220,13 +245,37 @@ impl Setup {
 
     /// Climb seed `seed` with a stack the caller prepared (e.g. with its log enabled).
     pub fn climb_stack(&self, stack: &mut Stack, seed: u64) -> ClimbReport {
-        run_climb(&self.scenario, &self.robot, seed, stack)
+        self.climb_stack_with_accuracy(stack, seed).0
+    }
+
+    /// Climb seed `seed` with a prepared stack, the estimator watched against the truth.
+    pub fn climb_stack_with_accuracy(
+        &self,
+        stack: &mut Stack,
+        seed: u64,
+    ) -> (ClimbReport, EstimatorAccuracy) {
+        let mut tracker = AccuracyTracker::new(BIAS_SAMPLE_PERIOD_S);
+        let report = run_climb_observed(&self.scenario, &self.robot, seed, stack, &mut |sim, stack| {
+            tracker.observe(sim, stack)
+        });
+        (report, tracker.finish())
+    }
+
+    /// One climb: the simulator's report, the stack, and the estimator's accuracy.
+    pub fn climb_with_accuracy(
+        &self,
+        algorithm: Algorithm,
+        seed: u64,
+    ) -> Result<(ClimbReport, Stack, EstimatorAccuracy), SetupError> {
+        let mut stack = self.stack(algorithm)?;
+        let (report, accuracy) = self.climb_stack_with_accuracy(&mut stack, seed);
+        Ok((report, stack, accuracy))
     }
 
     /// One climb, summarised.
     pub fn climb(&self, algorithm: Algorithm, seed: u64) -> Result<ClimbSummary, SetupError> {
-        let (report, stack) = self.climb_with_report(algorithm, seed)?;
-        Ok(ClimbSummary::new(&report, &stack))
+        let (report, stack, accuracy) = self.climb_with_accuracy(algorithm, seed)?;
+        Ok(ClimbSummary::new(&report, &stack, &accuracy))
     }
 
     /// The climbs of `seeds` with `algorithm` on up to `threads` threads (1 or 2), in seed order.
