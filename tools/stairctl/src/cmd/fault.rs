@@ -18,8 +18,9 @@ use stair_runtime::Runtime;
 
 use super::observe::observer;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum Fault {
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fault {
     /// SIGKILL.
     Kill,
     /// SIGSTOP: the process hangs.
@@ -29,7 +30,7 @@ enum Fault {
 }
 
 impl Fault {
-    fn signal(self) -> (i32, &'static str) {
+    pub fn signal(self) -> (i32, &'static str) {
         match self {
             Fault::Kill => (libc::SIGKILL, "SIGKILL"),
             Fault::Stop => (libc::SIGSTOP, "SIGSTOP"),
@@ -56,34 +57,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let rt = observer(args.config.as_deref(), "fault")?;
     let window = Duration::from_millis(args.window_ms);
-    let nodes = node_pids(&rt, &args.service)?;
-    let pid = if args.fault == Fault::Cont {
-        nodes.iter().copied().find(|&p| is_stopped(p))
-    } else {
-        None
-    };
-    let pid = match pid {
-        Some(p) => p,
-        None => heartbeat_pid(&rt, &args.service, window)?
-            .or_else(|| nodes.first().copied())
-            .ok_or_else(|| {
-                anyhow::anyhow!(
-                    "no process {:?} in this namespace: no heartbeat within {} ms and no live node",
-                    args.service,
-                    args.window_ms
-                )
-            })?,
-    };
-    let (signal, name) = args.fault.signal();
-    // SAFETY: kill with a single positive pid (never 0, 1 or our own: see `plausible`) and a
-    // valid signal number.
-    if unsafe { libc::kill(pid as i32, signal) } != 0 {
-        anyhow::bail!(
-            "{name} to {} (pid {pid}): {}",
-            args.service,
-            std::io::Error::last_os_error()
-        );
-    }
+    let (pid, name) = inject(&rt, &args.service, args.fault, window)?;
     if args.json {
         println!(
             "{}",
@@ -93,6 +67,43 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("{name} sent to {} (pid {pid})", args.service);
     }
     Ok(())
+}
+
+/// Send `fault`'s signal to the running instance of `service` (found within `window`); its pid
+/// and the signal's name.
+pub fn inject(
+    rt: &Runtime,
+    service: &str,
+    fault: Fault,
+    window: Duration,
+) -> anyhow::Result<(u32, &'static str)> {
+    let nodes = node_pids(rt, service)?;
+    let pid = if fault == Fault::Cont {
+        nodes.iter().copied().find(|&p| is_stopped(p))
+    } else {
+        None
+    };
+    let pid = match pid {
+        Some(p) => p,
+        None => heartbeat_pid(rt, service, window)?
+            .or_else(|| nodes.first().copied())
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "no process {service:?} in this namespace: no heartbeat within {} ms and no live node",
+                    window.as_millis()
+                )
+            })?,
+    };
+    let (signal, name) = fault.signal();
+    // SAFETY: kill with a single positive pid (never 0, 1 or our own: see `plausible`) and a
+    // valid signal number.
+    if unsafe { libc::kill(pid as i32, signal) } != 0 {
+        anyhow::bail!(
+            "{name} to {service} (pid {pid}): {}",
+            std::io::Error::last_os_error()
+        );
+    }
+    Ok((pid, name))
 }
 
 /// A pid that may be signalled: not 0 or 1 (process groups, init) and not this process.

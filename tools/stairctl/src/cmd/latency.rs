@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use hdrhistogram::Histogram;
 use serde::Serialize;
-use shm_types::topics;
+use shm_types::{LatencySnapshot, topics};
 use stair_runtime::LatencySummary;
 use stair_runtime::telemetry::decode_snapshot;
 
@@ -30,44 +30,92 @@ pub struct Args {
     config: Option<PathBuf>,
 }
 
-/// (process, kind, channel) -> the newest cumulative histogram.
+/// (process, kind, channel) -> the cumulative histogram.
 pub type Latest = BTreeMap<(String, &'static str, String), Histogram<u64>>;
 
+/// The newest snapshot of every histogram of every process instance, merged over instances: a
+/// restarted process starts its histograms from zero (a new `started_ns`), and what its previous
+/// instance measured still counts.
+#[derive(Debug, Default)]
+pub struct LatencyBook {
+    instances: BTreeMap<(String, &'static str, String), BTreeMap<u64, Histogram<u64>>>,
+    pub undecodable: u64,
+}
+
+impl LatencyBook {
+    pub fn add(&mut self, s: &LatencySnapshot) {
+        match decode_snapshot(s) {
+            Ok(h) => {
+                self.instances
+                    .entry((
+                        s.process.as_str().into(),
+                        s.kind.name(),
+                        s.channel.as_str().into(),
+                    ))
+                    .or_default()
+                    .insert(s.started_ns, h);
+            }
+            Err(_) => self.undecodable += 1,
+        }
+    }
+
+    /// Every histogram, its instances added together.
+    pub fn merged(&self) -> Latest {
+        self.instances
+            .iter()
+            .filter_map(|(key, by_instance)| {
+                let mut it = by_instance.values();
+                let mut sum = it.next()?.clone();
+                for h in it {
+                    // Same bounds and precision in every process (telemetry::new_histogram), so
+                    // adding cannot fail; a histogram that somehow does is left out, not guessed.
+                    sum.add(h).ok()?;
+                }
+                Some((key.clone(), sum))
+            })
+            .collect()
+    }
+}
+
 #[derive(Debug, Serialize)]
-struct Row {
-    process: String,
-    kind: &'static str,
-    channel: String,
-    count: u64,
-    p50_us: f64,
-    p99_us: f64,
-    p999_us: f64,
-    max_us: f64,
+pub struct Row {
+    pub process: String,
+    pub kind: &'static str,
+    pub channel: String,
+    #[serde(flatten)]
+    pub percentiles: Percentiles,
+}
+
+/// Count and percentiles of one histogram, µs: how every tool reports a latency.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Percentiles {
+    pub count: u64,
+    pub p50_us: f64,
+    pub p99_us: f64,
+    pub p999_us: f64,
+    pub max_us: f64,
+}
+
+impl From<LatencySummary> for Percentiles {
+    fn from(s: LatencySummary) -> Self {
+        Self {
+            count: s.count,
+            p50_us: s.p50_us,
+            p99_us: s.p99_us,
+            p999_us: s.p999_us,
+            max_us: s.max_us,
+        }
+    }
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let rt = observer(args.config.as_deref(), "latency")?;
     let sub = rt.subscriber(&topics::LATENCY, None)?;
-    let mut latest = Latest::new();
-    let mut undecodable = 0u64;
+    let mut book = LatencyBook::default();
     loop {
-        collect(
-            &sub,
-            Duration::from_millis(args.window_ms),
-            |s| match decode_snapshot(s) {
-                Ok(h) => {
-                    latest.insert(
-                        (
-                            s.process.as_str().into(),
-                            s.kind.name(),
-                            s.channel.as_str().into(),
-                        ),
-                        h,
-                    );
-                }
-                Err(_) => undecodable += 1,
-            },
-        )?;
+        collect(&sub, Duration::from_millis(args.window_ms), |s| book.add(s))?;
+        let latest = book.merged();
+        let undecodable = book.undecodable;
         let rows = rows(&latest);
         if args.json {
             println!(
@@ -88,26 +136,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 }
 
-fn rows(latest: &Latest) -> Vec<Row> {
+pub fn rows(latest: &Latest) -> Vec<Row> {
     latest
         .iter()
-        .map(|((process, kind, channel), h)| {
-            let s = LatencySummary::of(h);
-            Row {
-                process: process.clone(),
-                kind,
-                channel: channel.clone(),
-                count: s.count,
-                p50_us: s.p50_us,
-                p99_us: s.p99_us,
-                p999_us: s.p999_us,
-                max_us: s.max_us,
-            }
+        .map(|((process, kind, channel), h)| Row {
+            process: process.clone(),
+            kind,
+            channel: channel.clone(),
+            percentiles: LatencySummary::of(h).into(),
         })
         .collect()
 }
 
-fn print_table(rows: &[Row]) {
+pub fn print_table(rows: &[Row]) {
     if rows.is_empty() {
         println!("no latency snapshots (is the set running under this prefix?)");
         return;
@@ -119,7 +160,14 @@ fn print_table(rows: &[Row]) {
     for r in rows {
         println!(
             "{:<14} {:<10} {:<26} {:>9} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
-            r.process, r.kind, r.channel, r.count, r.p50_us, r.p99_us, r.p999_us, r.max_us
+            r.process,
+            r.kind,
+            r.channel,
+            r.percentiles.count,
+            r.percentiles.p50_us,
+            r.percentiles.p99_us,
+            r.percentiles.p999_us,
+            r.percentiles.max_us
         );
     }
 }

@@ -25,6 +25,15 @@ pub enum Command {
     Replay(replay::ReplayTarget),
     /// Seeded simulated climbs of the calibrated staircase, scored as the paper's Table 1.
     Eval(eval::Args),
+    /// The main job: the simulator and the whole process set climb the staircase; metrics,
+    /// latency, plots, recording.
+    Climb(climb::Args),
+    /// Run a timed plan of process kills and stops and simulator faults against the running set.
+    Chaos(chaos::Args),
+    /// Record every topic of the running set into an MCAP file (Foxglove Studio) until Ctrl-C.
+    Record(record::Args),
+    /// PNG plots of a climb's run directory: heading, centring, latency.
+    Plot(plot::Args),
 }
 
 pub fn run(command: Command) -> anyhow::Result<()> {
@@ -38,16 +47,24 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Probe(a) => probe::run(a),
         Command::Replay(t) => replay::run(t),
         Command::Eval(a) => eval::run(a),
+        Command::Climb(a) => climb::run(a),
+        Command::Chaos(a) => chaos::run(a),
+        Command::Record(a) => record::run(a),
+        Command::Plot(a) => plot::run(a),
     }
 }
 
 mod bench;
+mod chaos;
 mod check_config;
+mod climb;
 mod eval;
 mod fault;
 mod latency;
 mod observe;
+mod plot;
 mod probe;
+mod record;
 mod replay;
 mod status;
 mod up;

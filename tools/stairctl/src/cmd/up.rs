@@ -7,7 +7,7 @@
 //! `stairctl up` adopts them.
 
 use std::os::unix::process::CommandExt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 use anyhow::Context;
@@ -43,22 +43,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn supervisor_executable() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os(SUPERVISOR_ENV) {
-        return Some(PathBuf::from(p));
-    }
-    let beside = std::env::current_exe()
-        .ok()
-        .and_then(|e| e.parent().map(|d| d.join("supervisor")));
-    let on_path = std::env::var_os("PATH")
-        .map(|p| {
-            std::env::split_paths(&p)
-                .map(|d| d.join("supervisor"))
-                .collect::<Vec<_>>()
-        })
-        .unwrap_or_default();
-    beside.into_iter().chain(on_path).find(|p| is_file(p))
-}
-
-fn is_file(p: &Path) -> bool {
-    p.metadata().is_ok_and(|m| m.is_file())
+    super::climb::launch::sibling_executable("supervisor", SUPERVISOR_ENV)
 }

@@ -3,26 +3,7 @@
 use serde::Serialize;
 use stair_runtime::LatencySummary;
 
-#[derive(Debug, Serialize)]
-pub struct Percentiles {
-    pub count: u64,
-    pub p50_us: f64,
-    pub p99_us: f64,
-    pub p999_us: f64,
-    pub max_us: f64,
-}
-
-impl From<LatencySummary> for Percentiles {
-    fn from(s: LatencySummary) -> Self {
-        Self {
-            count: s.count,
-            p50_us: s.p50_us,
-            p99_us: s.p99_us,
-            p999_us: s.p999_us,
-            max_us: s.max_us,
-        }
-    }
-}
+use crate::cmd::latency::Percentiles;
 
 #[derive(Debug, Serialize)]
 pub struct Ratio {

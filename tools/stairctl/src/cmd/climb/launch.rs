@@ -1,0 +1,264 @@
+//! Starting and stopping what a simulated climb runs: the simulator (the world, outside the set) and
+//! the supervisor (which starts the set), in a namespace and with a configuration of the run's own.
+//!
+//! The run's configuration is a copy of the configuration directory in the run directory, with the
+//! chosen algorithm written into it: the run records exactly what it ran with, and a rerun with
+//! `STAIR_CONFIG_DIR=RUN/config` repeats it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use stair_config::ConfigDir;
+use stair_config::ipc::PREFIX_ENV;
+
+/// The controller algorithm a climb runs (controller.toml `algorithm`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClimbAlgorithm {
+    /// The paper's model-based heading controller with centering (section 6).
+    Paper,
+    /// The paper's previous algorithm (its reference [3]), the baseline of Table 1.
+    Baseline,
+}
+
+impl ClimbAlgorithm {
+    fn config_value(self) -> &'static str {
+        match self {
+            Self::Paper => "model_based",
+            Self::Baseline => "baseline",
+        }
+    }
+}
+
+/// Copy the configuration directory (its TOML files and `scenarios/`) into `run_dir/config`, with
+/// controller.toml's `algorithm` set to `algorithm`.
+pub fn stage_config(
+    source: &ConfigDir,
+    run_dir: &Path,
+    algorithm: ClimbAlgorithm,
+) -> anyhow::Result<ConfigDir> {
+    let target = run_dir.join("config");
+    copy_toml_tree(source.root(), &target)?;
+    let controller = target.join("controller.toml");
+    let text =
+        std::fs::read_to_string(&controller).with_context(|| format!("reading {}", controller.display()))?;
+    let mut replaced = false;
+    let patched: Vec<String> = text
+        .lines()
+        .map(|line| {
+            if !replaced && line.trim_start().starts_with("algorithm") && line.contains('=') {
+                replaced = true;
+                format!(
+                    "algorithm = \"{}\"               # set by stairctl climb --algorithm",
+                    algorithm.config_value()
+                )
+            } else {
+                line.to_string()
+            }
+        })
+        .collect();
+    anyhow::ensure!(replaced, "{}: no `algorithm` key to set", controller.display());
+    std::fs::write(&controller, patched.join("\n") + "\n")?;
+    let staged = ConfigDir::at(target);
+    // The copy must load as the original does (the algorithm value is checked by the controller's
+    // own loader when it starts; the supervisor's set is checked here, before anything runs).
+    staged.load::<stair_config::processes::ProcessSet>("processes.toml")?;
+    Ok(staged)
+}
+
+fn copy_toml_tree(from: &Path, to: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(to).with_context(|| format!("creating {}", to.display()))?;
+    for entry in std::fs::read_dir(from).with_context(|| format!("reading {}", from.display()))? {
+        let entry = entry?;
+        let path = entry.path();
+        if entry.file_type()?.is_dir() {
+            copy_toml_tree(&path, &to.join(entry.file_name()))?;
+        } else if path.extension().is_some_and(|e| e == "toml") {
+            std::fs::copy(&path, to.join(entry.file_name()))
+                .with_context(|| format!("copying {}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// An executable of the stack: `$ENV` if set, else beside stairctl, else on PATH.
+pub fn sibling_executable(name: &str, env: &str) -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os(env) {
+        return Some(PathBuf::from(p));
+    }
+    let beside = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(|d| d.join(name)));
+    let on_path = std::env::var_os("PATH")
+        .map(|p| {
+            std::env::split_paths(&p)
+                .map(|d| d.join(name))
+                .collect::<Vec<_>>()
+        })
+        .unwrap_or_default();
+    beside
+        .into_iter()
+        .chain(on_path)
+        .find(|p| p.metadata().is_ok_and(|m| m.is_file()))
+}
+
+fn executable(name: &str, env: &str) -> anyhow::Result<PathBuf> {
+    sibling_executable(name, env).with_context(|| {
+        format!(
+            "the {name} executable was found neither beside stairctl nor on PATH \
+             (build it with `cargo build --release --workspace`, or set {env})"
+        )
+    })
+}
+
+/// What the run starts, in start order.
+#[derive(Debug)]
+pub struct Launched {
+    pub simulator: Child,
+    pub supervisor: Child,
+    log_dir: PathBuf,
+}
+
+/// What to start the simulator with.
+#[derive(Debug, Clone)]
+pub struct SimulatorArgs {
+    pub seed: u64,
+    pub scenario: Option<PathBuf>,
+    pub max_time_s: Option<f64>,
+}
+
+impl Launched {
+    /// Start the simulator, then the supervisor (which starts the set). Both run in `prefix` with
+    /// `config`; their logs go to `run_dir/logs/`. The simulator writes its metrics and truth into
+    /// `run_dir`.
+    pub fn start(
+        config: &ConfigDir,
+        prefix: &str,
+        run_dir: &Path,
+        sim: &SimulatorArgs,
+    ) -> anyhow::Result<Self> {
+        let log_dir = run_dir.join("logs");
+        std::fs::create_dir_all(&log_dir)?;
+        let log = |name: &str| -> anyhow::Result<Stdio> {
+            let path = log_dir.join(format!("{name}.log"));
+            Ok(std::fs::File::create(&path)
+                .with_context(|| format!("creating {}", path.display()))?
+                .into())
+        };
+        let env = |c: &mut Command| {
+            c.env(PREFIX_ENV, prefix)
+                .env("STAIR_CONFIG_DIR", config.root())
+                .env("STAIR_SIM", "1")
+                .stdin(Stdio::null());
+        };
+        let mut s = Command::new(executable("stairsim", "STAIR_SIMULATOR")?);
+        env(&mut s);
+        s.arg("--seed")
+            .arg(sim.seed.to_string())
+            .arg("--metrics")
+            .arg(run_dir.join("sim_metrics.json"))
+            .arg("--truth-csv")
+            .arg(run_dir.join("truth.csv"))
+            .stdout(log("stairsim")?)
+            .stderr(log("stairsim.err")?);
+        if let Some(p) = &sim.scenario {
+            s.arg("--scenario").arg(p);
+        }
+        if let Some(t) = sim.max_time_s {
+            s.arg("--max-time-s").arg(t.to_string());
+        }
+        let simulator = s.spawn().context("starting the simulator")?;
+        let mut v = Command::new(executable("supervisor", "STAIR_SUPERVISOR")?);
+        env(&mut v);
+        v.arg("--sim")
+            .stdout(log("supervisor")?)
+            .stderr(log("supervisor.err")?);
+        let supervisor = match v.spawn() {
+            Ok(c) => c,
+            Err(e) => {
+                let mut simulator = simulator;
+                let _ = simulator.kill();
+                let _ = simulator.wait();
+                return Err(e).context("starting the supervisor");
+            }
+        };
+        Ok(Self {
+            simulator,
+            supervisor,
+            log_dir,
+        })
+    }
+
+    pub fn log_dir(&self) -> &Path {
+        &self.log_dir
+    }
+
+    /// The simulator has ended (its exit code), without waiting.
+    pub fn simulator_exit(&mut self) -> Option<i32> {
+        self.simulator
+            .try_wait()
+            .ok()
+            .flatten()
+            .map(|s| s.code().unwrap_or(-1))
+    }
+
+    /// The supervisor's pid now (a chaos plan may have replaced it).
+    pub fn supervisor_pid(&self) -> u32 {
+        self.supervisor.id()
+    }
+
+    /// Replace the supervisor child after a chaos plan killed and restarted it.
+    pub fn adopt_supervisor(&mut self, child: Child) {
+        let _ = self.supervisor.try_wait();
+        self.supervisor = child;
+    }
+
+    /// Stop everything: the supervisor by SIGTERM (it stops the set in order), the simulator by
+    /// SIGTERM (it writes its files), each killed if it has not ended within `timeout`.
+    pub fn stop(&mut self, timeout: Duration) {
+        for child in [&mut self.supervisor, &mut self.simulator] {
+            terminate(child, timeout);
+        }
+    }
+}
+
+impl Drop for Launched {
+    fn drop(&mut self) {
+        self.stop(Duration::from_secs(5));
+    }
+}
+
+fn terminate(child: &mut Child, timeout: Duration) {
+    if child.try_wait().ok().flatten().is_some() {
+        return;
+    }
+    // SAFETY: kill with our own child's pid and a valid signal number.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let end = Instant::now() + timeout;
+    while Instant::now() < end {
+        if child.try_wait().ok().flatten().is_some() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
+/// Start one more supervisor in the run's namespace (a chaos plan that killed the first).
+pub fn restart_supervisor(config: &ConfigDir, prefix: &str, log_dir: &Path, n: u32) -> anyhow::Result<Child> {
+    let out = std::fs::File::create(log_dir.join(format!("supervisor.{n}.log")))?;
+    let err = std::fs::File::create(log_dir.join(format!("supervisor.{n}.err.log")))?;
+    Command::new(executable("supervisor", "STAIR_SUPERVISOR")?)
+        .arg("--sim")
+        .env(PREFIX_ENV, prefix)
+        .env("STAIR_CONFIG_DIR", config.root())
+        .env("STAIR_SIM", "1")
+        .stdin(Stdio::null())
+        .stdout(out)
+        .stderr(err)
+        .spawn()
+        .context("restarting the supervisor")
+}

@@ -1,0 +1,202 @@
+//! Watching a climb from outside the set: ground truth for progress, the estimator's and the
+//! perception's outputs for the plots, heartbeats for restarts, latency snapshots for the table.
+//!
+//! Everything is put on the simulator's clock: a truth sample carries both its simulated time and
+//! the monotonic time of that instant, and every other sample is placed by its origin time (when the
+//! sensor sample behind it was taken), so the plots show each estimate where it belongs.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use shm_types::{
+    AttitudeEstimate, Heartbeat, LaserWalls, LatencySnapshot, SimTruth, TrackCommand, VisionEdges, topics,
+};
+use stair_runtime::{Received, Runtime, Subscriber};
+
+use crate::cmd::latency::LatencyBook;
+
+/// The robot counts as moving above this ground speed (m/s): the start of a plan's clock.
+const MOVING_M_S: f64 = 0.05;
+
+/// The subscribers of a climb watch and what they have seen so far.
+pub struct Watch {
+    truth: Subscriber<SimTruth>,
+    attitude: Subscriber<AttitudeEstimate>,
+    laser: Subscriber<LaserWalls>,
+    vision: Subscriber<VisionEdges>,
+    commands: Subscriber<TrackCommand>,
+    heartbeats: Subscriber<Heartbeat>,
+    snapshots: Subscriber<LatencySnapshot>,
+    estimate_csv: BufWriter<File>,
+    observations_csv: BufWriter<File>,
+    commands_csv: BufWriter<File>,
+    /// Simulated time minus monotonic time, s (from the newest truth sample).
+    sim_offset_s: Option<f64>,
+    pub last_truth: Option<SimTruth>,
+    /// Monotonic ns of the first truth sample in which the robot moved.
+    pub moving_since_ns: Option<u64>,
+    /// Monotonic ns of the newest track command (its publication).
+    pub last_command_ns: Option<u64>,
+    /// Every pid each process heartbeated under, in order of appearance.
+    pub pids: BTreeMap<String, Vec<u32>>,
+    pub latest_heartbeat: BTreeMap<String, Heartbeat>,
+    pub latency: LatencyBook,
+}
+
+/// What one poll of the watch saw, for the chaos timeline.
+#[derive(Debug, Default)]
+pub struct Seen {
+    /// (monotonic ns, motor command counts left/right) of every truth sample.
+    pub truth: Vec<(u64, [i32; 2])>,
+    /// (process, new pid, monotonic ns): a process heartbeating under a pid not seen before.
+    pub new_pids: Vec<(String, u32, u64)>,
+}
+
+impl Watch {
+    pub fn new(rt: &Runtime, run_dir: &Path) -> anyhow::Result<Self> {
+        let csv = |name: &str, header: &str| -> anyhow::Result<BufWriter<File>> {
+            let mut w = BufWriter::new(File::create(run_dir.join(name))?);
+            writeln!(w, "{header}")?;
+            Ok(w)
+        };
+        Ok(Self {
+            truth: rt.subscriber(&topics::SIM_TRUTH, None)?,
+            attitude: rt.subscriber(&topics::ATTITUDE, None)?,
+            laser: rt.subscriber(&topics::LASER_WALLS, None)?,
+            vision: rt.subscriber(&topics::VISION_EDGES, None)?,
+            commands: rt.subscriber(&topics::TRACK_COMMAND, None)?,
+            heartbeats: rt.subscriber(&topics::HEARTBEAT, None)?,
+            snapshots: rt.subscriber(&topics::LATENCY, None)?,
+            estimate_csv: csv("estimate.csv", "t_s,heading_deg,pitch_deg,roll_deg,status")?,
+            observations_csv: csv("observations.csv", "t_s,source,heading_deg,ln_dl_dr")?,
+            commands_csv: csv("commands.csv", "t_s,left_m_s,right_m_s,arm_deg,mode,phase")?,
+            sim_offset_s: None,
+            last_truth: None,
+            moving_since_ns: None,
+            last_command_ns: None,
+            pids: BTreeMap::new(),
+            latest_heartbeat: BTreeMap::new(),
+            latency: LatencyBook::default(),
+        })
+    }
+
+    fn sim_time(&self, monotonic_ns: u64) -> Option<f64> {
+        self.sim_offset_s.map(|o| monotonic_ns as f64 / 1e9 + o)
+    }
+
+    /// Drain every subscriber once.
+    pub fn poll(&mut self) -> anyhow::Result<Seen> {
+        let mut seen = Seen::default();
+        while let Some(s) = self.truth.receive()? {
+            let ns = s.header().acquired_ns;
+            self.sim_offset_s = Some(s.t_s - ns as f64 / 1e9);
+            if self.moving_since_ns.is_none() && s.speed_m_s.abs() > MOVING_M_S {
+                self.moving_since_ns = Some(ns);
+            }
+            seen.truth.push((ns, s.motor_command_counts));
+            self.last_truth = Some(*s);
+        }
+        while let Some(s) = self.attitude.receive()? {
+            if let Some(t) = self.sim_time(origin(&s)) {
+                writeln!(
+                    self.estimate_csv,
+                    "{t:.4},{:.4},{:.4},{:.4},{}",
+                    s.heading_rad.to_degrees(),
+                    s.pitch_rad.to_degrees(),
+                    s.roll_rad.to_degrees(),
+                    s.status.0
+                )?;
+            }
+        }
+        while let Some(s) = self.laser.receive()? {
+            if s.status.has_heading()
+                && let Some(t) = self.sim_time(origin(&s))
+            {
+                let ln = if s.status == shm_types::ObservationStatus::OK {
+                    format!("{:.5}", (s.d_left_m / s.d_right_m).ln())
+                } else {
+                    String::new()
+                };
+                writeln!(
+                    self.observations_csv,
+                    "{t:.4},laser,{:.4},{ln}",
+                    s.heading_rad.to_degrees()
+                )?;
+            }
+        }
+        while let Some(s) = self.vision.receive()? {
+            if s.status.has_heading()
+                && let Some(t) = self.sim_time(origin(&s))
+            {
+                let ln = if s.status == shm_types::ObservationStatus::OK && s.d_ratio > 0.0 {
+                    format!("{:.5}", s.d_ratio.ln())
+                } else {
+                    String::new()
+                };
+                writeln!(
+                    self.observations_csv,
+                    "{t:.4},vision,{:.4},{ln}",
+                    s.heading_rad.to_degrees()
+                )?;
+            }
+        }
+        while let Some(s) = self.commands.receive()? {
+            self.last_command_ns = Some(s.header().published_ns);
+            if let Some(t) = self.sim_time(origin(&s)) {
+                writeln!(
+                    self.commands_csv,
+                    "{t:.4},{:.4},{:.4},{:.2},{},{}",
+                    s.left_m_s,
+                    s.right_m_s,
+                    s.arm_angle_rad.to_degrees(),
+                    s.mode.0,
+                    s.phase
+                )?;
+            }
+        }
+        while let Some(s) = self.heartbeats.receive()? {
+            let name = s.process.as_str().to_string();
+            let pids = self.pids.entry(name.clone()).or_default();
+            if !pids.contains(&s.pid) {
+                pids.push(s.pid);
+                seen.new_pids.push((name.clone(), s.pid, s.header().published_ns));
+            }
+            self.latest_heartbeat.insert(name, *s);
+        }
+        while let Some(s) = self.snapshots.receive()? {
+            self.latency.add(&s);
+        }
+        Ok(seen)
+    }
+
+    /// Restarts per process: the pids it heartbeated under, less one (this survives a restarted
+    /// supervisor, whose own counters start again from zero).
+    pub fn restarts(&self) -> BTreeMap<String, u64> {
+        self.pids
+            .iter()
+            .map(|(name, pids)| {
+                let distinct: BTreeSet<_> = pids.iter().collect();
+                (name.clone(), distinct.len().saturating_sub(1) as u64)
+            })
+            .collect()
+    }
+
+    pub fn finish(mut self) -> anyhow::Result<LatencyBook> {
+        self.estimate_csv.flush()?;
+        self.observations_csv.flush()?;
+        self.commands_csv.flush()?;
+        Ok(self.latency)
+    }
+}
+
+/// When the sensor sample behind `s` was taken (its acquisition time where no origin is set).
+fn origin<T: shm_types::Message>(s: &Received<T>) -> u64 {
+    let h = s.header();
+    if h.origin_ns != 0 {
+        h.origin_ns
+    } else {
+        h.acquired_ns
+    }
+}
