@@ -159,13 +159,14 @@ fn vision_heading_and_wall_ratio_on_simulated_frames() {
         walls >= n / 5,
         "both walls' contacts in only {walls} of {n} frames"
     );
-    // The 5 % target is missed on these frames (see the report): where a dark wall meets the dark
-    // nosing band, only the band's lower boundary (2 cm below the nosing plane the back-projection
-    // assumes) reaches that wall, ~8 % short. What must hold is that no chance cluster of broken
-    // edges is taken for a wall (gross errors steer the previous algorithm into a wall).
+    // Where a dark wall meets the dark nosing band, only the band's lower boundary (2 cm below the
+    // nosing plane) may reach that wall; perception pairs the band's two edges (vision/bands.rs) so
+    // the contact is taken on the nosing line. The 5 % target holds for 90 % of the frames here; a
+    // few frames where noise breaks the edges near one wall stay ~10 % off (perception's own
+    // vision_stairsim test asserts the 95th percentile on its pose grid).
     assert!(
-        p90 <= 0.15 && worst <= 0.25,
-        "gross d_L/d_R errors: p90 {p90:.3}, worst {worst:.3}"
+        p90 <= 0.05 && worst <= 0.15,
+        "d_L/d_R errors: p90 {p90:.3}, worst {worst:.3}"
     );
     // Roll breaks the paper's assumption (body plane parallel to the edges' plane): the edges tilt
     // in the image and the heading moves by several times the roll.
