@@ -67,6 +67,12 @@ impl EstimatorWatch {
         }
     }
 
+    /// The supervisor itself was not scheduled for `gap_ns`: that time counts against nobody.
+    pub fn absorb_stall(&mut self, gap_ns: u64) {
+        self.last_ok_at = self.last_ok_at.map(|t| t + gap_ns);
+        self.last_usable_at = self.last_usable_at.map(|t| t + gap_ns);
+    }
+
     /// The estimator may be acted upon: it is active (`running_active`), its latest attitude is
     /// usable and recent, and it was OK within the degraded timeout.
     pub fn is_ok(&self, now_ns: u64, running_active: bool) -> bool {

@@ -79,6 +79,11 @@ pub enum Report {
         pid: u32,
         how: Ended,
     },
+    /// The supervisor itself did not run for `gap_ns` (the machine paused it): the time is not
+    /// counted against any process's deadline.
+    Stalled {
+        gap_ns: u64,
+    },
     /// No heartbeat for `silent_ns`: killed.
     Hung {
         id: ProcId,

@@ -99,7 +99,12 @@ pub struct Supervisor {
     next_request_id: u64,
     queued: Vec<Action>,
     stopping: bool,
+    tick_period_ns: u64,
+    last_tick: Option<u64>,
 }
+
+/// A gap between ticks of more than this many tick periods is the supervisor's own stall.
+const STALL_TICKS: u64 = 5;
 
 impl Supervisor {
     /// The supervisor of `set`, started at `now_ns`: every process waits for the adoption window
@@ -148,6 +153,8 @@ impl Supervisor {
             next_request_id: now_ns,
             queued: Vec::new(),
             stopping: false,
+            tick_period_ns: ms(s.tick_period_ms),
+            last_tick: None,
         }
     }
 
@@ -384,6 +391,13 @@ impl Supervisor {
     /// it depends on is killed).
     pub fn tick(&mut self, now_ns: u64) -> Vec<Action> {
         let now = now_ns;
+        if let Some(last) = self.last_tick {
+            let gap = now.saturating_sub(last);
+            if gap > STALL_TICKS * self.tick_period_ns {
+                self.absorb_stall(gap - self.tick_period_ns);
+            }
+        }
+        self.last_tick = Some(now);
         let mut lifecycle = Vec::new();
         let mut processes = Vec::new();
         for i in 0..self.procs.len() {
@@ -458,6 +472,24 @@ impl Supervisor {
         out.extend(lifecycle);
         out.extend(processes);
         out
+    }
+
+    /// The supervisor was not scheduled for `gap_ns`: a supervisor that was not running cannot
+    /// tell a silent process from its own absence (on a VM or an overloaded machine every process
+    /// stalls together), so deadlines and the estimator's timeouts resume from now instead of
+    /// killing the whole set at once. A process that is really hung is still caught one deadline
+    /// later.
+    fn absorb_stall(&mut self, gap_ns: u64) {
+        for p in &mut self.procs {
+            if let Phase::Running(inst) = &mut p.phase {
+                inst.since += gap_ns;
+                inst.last_heartbeat = inst.last_heartbeat.map(|t| t + gap_ns);
+            }
+        }
+        if let Some(c) = &mut self.chain {
+            c.watch.absorb_stall(gap_ns);
+        }
+        self.queued.push(Action::Report(Report::Stalled { gap_ns }));
     }
 
     /// Whether the estimator may be acted upon now; restarts it when it was lost.

@@ -428,3 +428,31 @@ fn request_ids_never_repeat_across_supervisor_restarts() {
     assert!(!a.is_empty() && !b.is_empty());
     assert!(b.iter().min() > a.iter().max());
 }
+
+#[test]
+fn a_pause_of_the_whole_machine_kills_nobody_but_a_real_hang_is_still_caught() {
+    let mut w = up();
+    let pids: Vec<_> = ["worker", "estimator", "controller"].map(|n| w.pid(n)).to_vec();
+    // Everything, the supervisor included, is frozen for 300 ms (twice the longest deadline).
+    let t = w.now;
+    w.now += 300 * MS;
+    w.run_ms(200);
+    assert_eq!(
+        ["worker", "estimator", "controller"].map(|n| w.pid(n)).to_vec(),
+        pids,
+        "nobody was killed for the machine's pause"
+    );
+    assert!(
+        w.reports_since(t)
+            .iter()
+            .any(|r| matches!(r.1, Report::Stalled { gap_ns } if gap_ns >= 290 * MS))
+    );
+    assert!(w.permit_valid(), "the chain stays up");
+    // A process that hangs after the pause is still found by its deadline.
+    let old = pids[0].unwrap();
+    w.sigstop("worker");
+    assert!(
+        w.run_until(1_000, |w| w.pid("worker").is_some_and(|p| p != old))
+            .is_some()
+    );
+}

@@ -333,6 +333,10 @@ impl Shell {
                     info!(process = name(id), pid, "exited cleanly");
                 }
             }
+            Report::Stalled { gap_ns } => warn!(
+                gap_ms = gap_ns as f64 / 1e6,
+                "the supervisor was not scheduled for this long: deadlines resume from now"
+            ),
             Report::Hung { id, pid, silent_ns } => error!(
                 process = name(id),
                 pid,
