@@ -3,6 +3,13 @@
 //! Tilt gives pitch and roll, the heading gives yaw; the gyro gives nothing absolute. While the
 //! robot sits still before the start (every gyro axis within a small spread), the mean rate IS the
 //! bias and the mean tilt is better than any single one, so both are averaged over the still window.
+//!
+//! While the robot has been still since the gyros started but not yet for `rest_min_s`, the first
+//! estimate waits for the window to complete: initialised earlier, the bias would start from its
+//! power-on prior (0.5 deg/s) and the first tilt readings of the drive-off, which the fluid
+//! inclinometer takes as several degrees of pitch, would be fused into the pitch and bias with the
+//! initial covariance's weight (the realtime set's tilt words arrive ~0.9 s after the gyros).
+//! Once the robot has moved, nothing is waited for.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -52,6 +59,8 @@ pub(crate) struct Initialiser {
     rest: Option<RestWindow>,
     /// The last still window that lasted long enough, kept when the robot moves again.
     completed: Option<RestWindow>,
+    /// A still window has been broken by motion: no rest is waited for any more.
+    moved: bool,
 }
 
 impl Initialiser {
@@ -61,6 +70,7 @@ impl Initialiser {
                 let min = w.min.inf(rate);
                 let max = w.max.sup(rate);
                 if (max - min).max() > s.rest_max_spread {
+                    self.moved = true;
                     if w.duration() >= s.rest_min_s {
                         self.completed = Some(*w);
                     }
@@ -96,6 +106,9 @@ impl Initialiser {
         let (t_tilt, tilt) = self.tilt?;
         let (t_head, heading) = self.heading?;
         if (t_tilt - t_head).abs() > s.init_max_pairing_s {
+            return None;
+        }
+        if !self.moved && self.rest.is_some_and(|w| w.duration() < s.rest_min_s) {
             return None;
         }
         let still_now = self.rest.filter(|w| w.duration() >= s.rest_min_s);

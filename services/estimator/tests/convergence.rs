@@ -126,6 +126,55 @@ fn a_still_start_measures_the_bias_at_initialisation() {
     assert!(err < 0.02, "bias from 2 s of rest off by {err} deg/s");
 }
 
+/// The realtime set: the first tilt and heading arrive 0.9 s after the gyros started, the robot
+/// still. The filter waits for the still window (estimator.toml `rest_min_s` = 1.0) instead of
+/// starting from the bias prior, so the bias is known before the robot drives off.
+#[test]
+fn a_still_start_waits_for_its_rest_window_before_initialising() {
+    let bias = Vector3::new(-1.0, 0.3, -0.2).map(f64::to_radians);
+    let q0 = JplQuat::from_yaw_pitch_roll(0.0, 0.0, 0.0);
+    let mut sim = Sim::new(q0, bias, |_| Vector3::zeros(), 11);
+    sim.gyro_sigma = 0.01f64.to_radians() * GYRO_HZ.sqrt();
+    let mut f = AttitudeFilter::new(settings());
+    let run = |f: &mut AttitudeFilter, sim: &mut Sim, seconds: f64| {
+        for _ in 0..(seconds * GYRO_HZ).round() as usize {
+            let g = sim.step(1.0 / GYRO_HZ);
+            f.propagate(sim.t, g).unwrap();
+        }
+    };
+    run(&mut f, &mut sim, 0.9);
+    f.update_tilt(&sim.tilt_angles(0.2f64.to_radians())).unwrap();
+    f.update_heading(&sim.heading(1f64.to_radians())).unwrap();
+    assert!(!f.is_initialised(), "0.9 s of a 1.0 s still window: wait");
+    assert_eq!(f.status(), Status::Initialising);
+    run(&mut f, &mut sim, 0.15);
+    f.update_heading(&sim.heading(1f64.to_radians())).unwrap();
+    let e = f.estimate().expect("the window is complete: initialised");
+    let err = (e.gyro_bias_rad_s - bias).amax().to_degrees();
+    assert!(err < 0.05, "bias from the 1.05 s rest off by {err} deg/s");
+}
+
+/// Once the robot has moved, no rest is waited for: the first pair initialises at once.
+#[test]
+fn a_moving_start_initialises_at_the_first_pair() {
+    let q0 = JplQuat::from_yaw_pitch_roll(0.0, 0.2, 0.0);
+    let mut sim = Sim::new(
+        q0,
+        Vector3::zeros(),
+        |t| Vector3::new(0.0, 0.3 * (5.0 * t).sin(), 0.0),
+        12,
+    );
+    sim.gyro_sigma = 0.01f64.to_radians() * GYRO_HZ.sqrt();
+    let mut f = AttitudeFilter::new(settings());
+    for _ in 0..(0.5 * GYRO_HZ) as usize {
+        let g = sim.step(1.0 / GYRO_HZ);
+        f.propagate(sim.t, g).unwrap();
+    }
+    f.update_tilt(&sim.tilt_angles(0.2f64.to_radians())).unwrap();
+    f.update_heading(&sim.heading(1f64.to_radians())).unwrap();
+    assert!(f.is_initialised(), "moving: nothing to wait for");
+}
+
 #[test]
 fn accelerometer_tilt_converges_and_rejects_body_acceleration() {
     let q0 = JplQuat::from_yaw_pitch_roll(0.1, 0.3, -0.2);
