@@ -345,6 +345,8 @@ impl AttitudeFilter {
             Some(Degradation::GyroAxisStuck)
         } else if heading_sigma(st) > s.max_heading_sigma {
             Some(Degradation::HeadingUncertain)
+        } else if st.t - st.last_heading_t > s.max_heading_fix_age_s {
+            Some(Degradation::HeadingUnobserved)
         } else if tilt_sigma(st) > s.max_tilt_sigma {
             Some(Degradation::TiltUncertain)
         } else {

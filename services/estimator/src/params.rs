@@ -120,6 +120,10 @@ pub struct HealthParams {
     pub max_tilt_sigma_deg: f64,
     /// Status is degraded while the heading 1-σ exceeds this.
     pub max_heading_sigma_deg: f64,
+    /// Status is degraded when no absolute heading (laser, vision) was fused for this long: the
+    /// gyros alone keep the heading's 1-σ small for minutes, but nothing sees the walls any more,
+    /// so neither a heading error from a bad start nor the robot's centre position can be checked.
+    pub max_heading_fix_age_s: f64,
     /// A gap or a covariance recovery keeps the status degraded this long.
     pub degraded_hold_s: f64,
     /// Floor on the diagonal when a covariance that lost positive definiteness is rebuilt (rad², (rad/s)²).
@@ -190,6 +194,7 @@ pub struct FilterSettings {
     pub max_lead_s: f64,
     pub max_tilt_sigma: f64,
     pub max_heading_sigma: f64,
+    pub max_heading_fix_age_s: f64,
     pub degraded_hold_s: f64,
     pub min_variance: f64,
     pub gravity: f64,
@@ -225,6 +230,7 @@ impl FilterSettings {
             max_lead_s: p.history.max_lead_s,
             max_tilt_sigma: r(p.health.max_tilt_sigma_deg),
             max_heading_sigma: r(p.health.max_heading_sigma_deg),
+            max_heading_fix_age_s: p.health.max_heading_fix_age_s,
             degraded_hold_s: p.health.degraded_hold_s,
             min_variance: p.health.min_variance,
             gravity: GRAVITY,
@@ -345,6 +351,7 @@ impl Validate for HealthParams {
     fn validate(&self, v: &mut Validator) {
         v.range("max_tilt_sigma_deg", self.max_tilt_sigma_deg, 0.01, 90.0);
         v.range("max_heading_sigma_deg", self.max_heading_sigma_deg, 0.01, 180.0);
+        v.range("max_heading_fix_age_s", self.max_heading_fix_age_s, 0.05, 3600.0);
         v.range("degraded_hold_s", self.degraded_hold_s, 0.0, 600.0);
         v.range("min_variance", self.min_variance, 1e-20, 1e-3);
     }

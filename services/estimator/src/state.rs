@@ -72,6 +72,9 @@ pub(crate) struct CoreState {
     pub blind_s: [f64; 3],
     pub last_gap_t: f64,
     pub last_recovery_t: f64,
+    /// When an absolute heading was last fused (the state's start counts as one: it was
+    /// initialised from a heading, or restored from a checkpoint that had one).
+    pub last_heading_t: f64,
     pub recoveries: u64,
 }
 
@@ -87,6 +90,7 @@ impl CoreState {
             blind_s: [0.0; 3],
             last_gap_t: f64::NEG_INFINITY,
             last_recovery_t: f64::NEG_INFINITY,
+            last_heading_t: t,
             recoveries: 0,
         }
     }
@@ -210,7 +214,11 @@ impl CoreState {
                     heading.model,
                     s.heading_min_cos_pitch,
                 );
-                self.fuse(lin, gate).map(Some)
+                let fused = self.fuse(lin, gate);
+                if fused.is_ok() {
+                    self.last_heading_t = t;
+                }
+                fused.map(Some)
             }
         };
         // Propagation keeps P positive definite by construction (Φ P Φᵀ + Q_d, Q_d ⪰ 0): a cheap

@@ -128,6 +128,8 @@ pub enum Degradation {
     GyroAxisStuck,
     /// The heading 1-σ is above the health limit (no recent heading measurements).
     HeadingUncertain,
+    /// No absolute heading was fused for longer than the health limit (laser and vision lost).
+    HeadingUnobserved,
     /// The tilt 1-σ is above the health limit (no recent tilt measurements).
     TiltUncertain,
 }
@@ -152,6 +154,7 @@ impl Status {
             Status::Degraded(Degradation::GyroGap) => "degraded_gyro_gap",
             Status::Degraded(Degradation::GyroAxisStuck) => "degraded_gyro_axis_stuck",
             Status::Degraded(Degradation::HeadingUncertain) => "degraded_heading_uncertain",
+            Status::Degraded(Degradation::HeadingUnobserved) => "degraded_heading_unobserved",
             Status::Degraded(Degradation::TiltUncertain) => "degraded_tilt_uncertain",
         }
     }

@@ -241,3 +241,31 @@ fn resume_continues_from_a_published_estimate() {
     broken.q.w = f64::NAN;
     assert!(AttitudeFilter::resume(*f.settings(), &broken).is_none());
 }
+
+#[test]
+fn without_absolute_headings_the_status_says_the_heading_is_unobserved_until_one_comes() {
+    let bias = Vector3::new(0.1, -0.1, 0.1).map(f64::to_radians);
+    let (mut f, mut sim, _) = run_static(bias, 5.0, &[]);
+    assert_eq!(f.status(), Status::Ok);
+    let limit = settings().max_heading_fix_age_s;
+    let mut degraded_after = None;
+    for k in 1..=(3.0 * GYRO_HZ) as usize {
+        let g = sim.step(1.0 / GYRO_HZ);
+        f.propagate(sim.t, g).unwrap();
+        if k % 20 == 0 {
+            // The tilt sensor still works: only the walls are unseen.
+            let _ = f.update_tilt(&sim.tilt_angles(0.2f64.to_radians()));
+        }
+        if degraded_after.is_none() && f.status() != Status::Ok {
+            degraded_after = Some(k as f64 / GYRO_HZ);
+        }
+    }
+    let after = degraded_after.expect("degraded without headings");
+    assert!(
+        (after - limit).abs() <= 0.1,
+        "degraded {after:.2} s after the last heading (limit {limit} s)"
+    );
+    assert_eq!(f.status().name(), "degraded_heading_unobserved");
+    let _ = f.update_heading(&sim.heading(1f64.to_radians()));
+    assert_eq!(f.status(), Status::Ok, "one heading is enough to be OK again");
+}
