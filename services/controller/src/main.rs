@@ -54,12 +54,15 @@ fn main() -> anyhow::Result<()> {
     let mut last_publish_ns = 0u64;
     rt.set_state(ProcessState::INACTIVE);
 
-    let mut publish = |cmd: &Command, stamp: Stamp, active: bool| -> anyhow::Result<()> {
+    // The period histogram measures the control period's jitter in operation: intervals between
+    // two steps on fresh estimates. A step forced by a silent attitude (and the gap before it) is a
+    // fault of its own, counted as `attitude_silent`, not jitter.
+    let mut publish = |cmd: &Command, stamp: Stamp, active: bool, on_estimate: bool| -> anyhow::Result<()> {
         let now = clock::monotonic_ns();
-        if last_publish_ns != 0 {
+        if on_estimate && last_publish_ns != 0 {
             rt.telemetry().record(period_hist, now - last_publish_ns);
         }
-        last_publish_ns = now;
+        last_publish_ns = if on_estimate { now } else { 0 };
         tracks.send(stamp, &track_command(cmd, active))?;
         Ok(())
     };
@@ -92,7 +95,7 @@ fn main() -> anyhow::Result<()> {
                 if let Some(fault) = cmd.fault {
                     rt.telemetry().reject(fault.name());
                 }
-                publish(&cmd, Stamp::derived_from(&h), active)?;
+                publish(&cmd, Stamp::derived_from(&h), active, true)?;
             }
             Wake::Data(2) => {
                 while let Some(w) = laser.receive()? {
@@ -111,7 +114,7 @@ fn main() -> anyhow::Result<()> {
                 let inputs = latest.inputs(&params, &mut baseline_rate, now, None);
                 let cmd = control.step(&inputs);
                 rt.telemetry().count("attitude_silent", 1);
-                publish(&cmd, Stamp::sensor(now), active)?;
+                publish(&cmd, Stamp::sensor(now), active, false)?;
             }
             Wake::Timer(_) => {}
         }
