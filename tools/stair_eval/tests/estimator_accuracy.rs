@@ -68,6 +68,9 @@ fn paper_climbs_hold_the_heading_within_half_a_degree_and_keep_the_biases() {
 fn without_a_still_start_the_heading_updates_make_the_z_bias_converge() {
     let mut s = setup();
     s.eval.wiring.rest_before_fusing_s = 0.0;
+    // And the filter itself never finds a still window (any spread counts as motion), so it starts
+    // at the first tilt and heading with zero bias instead of waiting for rest_min_s.
+    s.filter.rest_max_spread = 0.0;
     let bound = 0.2 * power_on_sigma(&s);
     let mut checked = 0;
     // Climbs whose power-on z bias is large enough for convergence to be visible.
