@@ -55,14 +55,15 @@ fn main() -> anyhow::Result<()> {
     rt.set_state(ProcessState::INACTIVE);
 
     // The period histogram measures the control period's jitter in operation: intervals between
-    // two steps on fresh estimates. A step forced by a silent attitude (and the gap before it) is a
-    // fault of its own, counted as `attitude_silent`, not jitter.
-    let mut publish = |cmd: &Command, stamp: Stamp, active: bool, on_estimate: bool| -> anyhow::Result<()> {
+    // two steps of an active controller on OK estimates. A step forced by a silent attitude, or on
+    // a coasting (DEGRADED) estimate, and the gap before it are faults of their own (counted as
+    // `attitude_silent`, and in the estimator's status), not jitter.
+    let mut publish = |cmd: &Command, stamp: Stamp, active: bool, operating: bool| -> anyhow::Result<()> {
         let now = clock::monotonic_ns();
-        if on_estimate && last_publish_ns != 0 {
+        if operating && last_publish_ns != 0 {
             rt.telemetry().record(period_hist, now - last_publish_ns);
         }
-        last_publish_ns = if on_estimate { now } else { 0 };
+        last_publish_ns = if operating { now } else { 0 };
         tracks.send(stamp, &track_command(cmd, active))?;
         Ok(())
     };
@@ -95,7 +96,9 @@ fn main() -> anyhow::Result<()> {
                 if let Some(fault) = cmd.fault {
                     rt.telemetry().reject(fault.name());
                 }
-                publish(&cmd, Stamp::derived_from(&h), active, true)?;
+                // In operation: an active controller stepping on a healthy estimate.
+                let operating = active && a.status == EstimatorStatus::OK;
+                publish(&cmd, Stamp::derived_from(&h), active, operating)?;
             }
             Wake::Data(2) => {
                 while let Some(w) = laser.receive()? {
