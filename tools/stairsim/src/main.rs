@@ -1,5 +1,5 @@
 //! `stairsim [--config DIR] [--scenario PATH] [--seed S] [--max-time-s T] [--metrics FILE]
-//! [--truth-csv FILE]`: the simulated robot and staircase in real time, for the production process
+//! [--truth-csv FILE] [--core N] [--priority P]`: the simulated robot and staircase in real time, for the production process
 //! set (see `stairsim::realtime`).
 //!
 //! Exit code: 0 the robot reached the top, 1 any other outcome (failed, timed out, interrupted),
@@ -40,9 +40,22 @@ struct Args {
     /// Write the truth series here (CSV).
     #[arg(long)]
     truth_csv: Option<PathBuf>,
+    /// Pin the simulator (and its device threads) to this core.
+    #[arg(long)]
+    core: Option<usize>,
+    /// Run it at this SCHED_FIFO priority (1-99; where the OS refuses, a warning and the normal
+    /// scheduler). The simulator stands in for hardware, whose clocks no software delays, so it
+    /// belongs above the set's priorities.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    priority: Option<u8>,
 }
 
 fn run(args: &Args) -> anyhow::Result<Outcome> {
+    // First, so the device threads started below inherit the core and the policy.
+    if args.core.is_some() || args.priority.is_some() {
+        let cores: Vec<usize> = args.core.into_iter().collect();
+        stair_runtime::realtime::apply("stairsim", &cores, args.priority.unwrap_or(0), false);
+    }
     let dir = ConfigDir::discover(args.config.as_deref())?;
     let robot: RobotModel = dir.load("robot.toml")?;
     let scenario: Scenario = match &args.scenario {

@@ -22,8 +22,11 @@ use crate::metrics::Outcome;
 use crate::scenario::Scenario;
 use crate::simulator::sub_seed;
 
-/// The physics timer.
-const PHYSICS_TICK: Duration = Duration::from_millis(1);
+/// The physics timer: a quarter of the 1 ms physics step. A sample due at a step goes out at the
+/// first wake after its instant, so the wake period is the simulated hardware's delivery jitter:
+/// at 1 ms it alone made the controller's period jitter ~1 ms at p99 (a real gyro board's
+/// crystal has none of it).
+const PHYSICS_TICK: Duration = Duration::from_micros(250);
 /// How often the device paths are republished, for an acquisition process that restarted.
 const DEVICES_PERIOD: Duration = Duration::from_secs(1);
 /// Past the simulated-time bound, the wall clock ends the run this much later at the latest

@@ -113,6 +113,14 @@ fn executable(name: &str, env: &str) -> anyhow::Result<PathBuf> {
     })
 }
 
+/// The simulator's core and SCHED_FIFO priority: it stands in for the hardware, whose clocks no
+/// software delays, so it runs above every process of the set (processes.toml: 50 to 80), on the
+/// core of perception and the serial lines rather than the hot chain's. Unpinned at the normal
+/// priority it delivered gyro samples up to 12 ms late under load, and the controller's period
+/// jitter measured the simulator instead of the set.
+const SIMULATOR_CORE: usize = 0;
+const SIMULATOR_PRIORITY: u8 = 85;
+
 /// What the run starts, in start order.
 #[derive(Debug)]
 pub struct Launched {
@@ -161,6 +169,10 @@ impl Launched {
             .arg(run_dir.join("sim_metrics.json"))
             .arg("--truth-csv")
             .arg(run_dir.join("truth.csv"))
+            .arg("--core")
+            .arg(SIMULATOR_CORE.to_string())
+            .arg("--priority")
+            .arg(SIMULATOR_PRIORITY.to_string())
             .stdout(log("stairsim")?)
             .stderr(log("stairsim.err")?);
         if let Some(p) = &sim.scenario {
