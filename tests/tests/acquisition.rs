@@ -233,10 +233,10 @@ fn the_gate_stops_the_drives_on_stale_commands_and_on_a_revoked_permit_and_the_d
     let waited = time_until(Duration::from_secs(2), || stopped(&bus)).expect("the drives stop on their own");
     let _ = killed;
     println!(
-        "master killed: drives at zero after {:.1} ms (consumer heartbeat timeout 100 ms, master heartbeat 20 ms)",
+        "master killed: drives at zero after {:.1} ms (consumer heartbeat timeout 60 ms, master heartbeat 20 ms)",
         waited.as_secs_f64() * 1e3
     );
-    assert!(waited <= Duration::from_millis(100 + 20 + 30), "{waited:?}");
+    assert!(waited <= Duration::from_millis(100), "{waited:?}");
     assert_eq!(bus.heartbeat_timeouts(), 2, "both drives detected the loss");
 }
 

@@ -183,7 +183,14 @@ fn check_kills(c: &Climb, plan_services: &[&str]) {
                 "{service} restarted after {restarted} ms: {e}"
             );
             if STOPS_THE_COMMANDS.contains(service) {
-                let stopped = e["tracks_stopped_ms"].as_f64().unwrap_or(f64::INFINITY);
+                // The CAN owner's frames to the drives stop at its death; the others' at their
+                // (or their consumer's) last command.
+                let key = if *service == "acq-can" {
+                    "tracks_stopped_after_fault_ms"
+                } else {
+                    "tracks_stopped_ms"
+                };
+                let stopped = e[key].as_f64().unwrap_or(f64::INFINITY);
                 assert!(
                     stopped <= 100.0,
                     "tracks stopped {stopped} ms after {service}'s commands stopped: {e}"

@@ -26,7 +26,7 @@ fn the_project_file_loads() {
 fn inconsistent_values_are_refused_with_their_keys() {
     let text = std::fs::read_to_string(dir().path("acquisition.toml")).unwrap();
     let bad = text.replace("can_cycle_ms = 10 ", "can_cycle_ms = 150 ").replace(
-        "drive_consumer_timeout_ms = 80 ",
+        "drive_consumer_timeout_ms = 60 ",
         "drive_consumer_timeout_ms = 30",
     );
     let err = parse::<AcquisitionConfig>(Path::new("acquisition.toml"), &bad).unwrap_err();

@@ -30,6 +30,9 @@ pub struct EventRecord {
     pub last_command_ns: Option<u64>,
     /// Last command (or the injection, without one) to both drives commanding zero, ms.
     pub tracks_stopped_ms: Option<f64>,
+    /// The injection to both drives commanding zero, ms: the measure for the CAN owner itself,
+    /// whose frames to the drives stop at its death, not at the controller's last command.
+    pub tracks_stopped_after_fault_ms: Option<f64>,
     /// Injection to the first heartbeat of a new instance of the service, ms.
     pub restarted_ms: Option<f64>,
     /// Injection to the drives commanding motion again after the stop, ms.
@@ -51,6 +54,7 @@ impl EventRecord {
             error: None,
             last_command_ns: None,
             tracks_stopped_ms: None,
+            tracks_stopped_after_fault_ms: None,
             restarted_ms: None,
             resumed_ms: None,
             stopped_ns: None,
@@ -68,6 +72,7 @@ impl EventRecord {
                 self.stopped_ns = Some(ns);
                 let from = self.last_command_ns.unwrap_or(self.at_ns);
                 self.tracks_stopped_ms = Some(ns.saturating_sub(from) as f64 / 1e6);
+                self.tracks_stopped_after_fault_ms = Some(ns.saturating_sub(self.at_ns) as f64 / 1e6);
             }
             Some(_) if !still && self.resumed_ms.is_none() => {
                 self.resumed_ms = Some(ns.saturating_sub(self.at_ns) as f64 / 1e6);
@@ -113,6 +118,7 @@ mod tests {
         r.observe_new_instance("controller", 8, 1150 * ms);
         r.observe_truth(1400 * ms, [300, 310]);
         assert_eq!(r.tracks_stopped_ms, Some(90.0));
+        assert_eq!(r.tracks_stopped_after_fault_ms, Some(70.0));
         assert_eq!(r.restarted_ms, Some(150.0));
         assert_eq!(r.resumed_ms, Some(400.0));
     }
