@@ -311,7 +311,11 @@ impl Sequencer {
     }
 
     fn speed(&mut self, wall_ahead_m: Option<f64>, dt: f64) {
-        if let (Some(d), Phase::Climb | Phase::Levelling) = (wall_ahead_m, self.s.phase) {
+        // Armed with the top detection: at the foot of the flight the tilted scan plane sees the
+        // first steps as a wall ahead (~1-2 m), and a stale such reading at the start of the climb
+        // latched the landing speed for the whole flight in the realtime set.
+        let armed = self.s.distance_m >= self.cfg.p.top_armed_after_m;
+        if let (Some(d), Phase::Climb | Phase::Levelling, true) = (wall_ahead_m, self.s.phase, armed) {
             self.s.wall_seen = true;
             let span = self.cfg.p.slow_down_wall_m - self.cfg.p.landing_wall_m;
             let frac = ((d - self.cfg.p.landing_wall_m) / span).clamp(0.0, 1.0);

@@ -181,6 +181,35 @@ fn the_wall_ahead_slows_the_robot_to_the_landing_speed() {
 }
 
 #[test]
+fn the_first_steps_seen_as_a_wall_at_the_foot_of_the_flight_do_not_slow_the_climb() {
+    let p = common::params();
+    let (clear, _) = run(&p, 14.0, pitch_deg, |_| None);
+    let start = clear
+        .trace
+        .iter()
+        .find(|(_, c)| c.phase == Phase::Climb)
+        .expect("climbs")
+        .0;
+    // A wall 1.5 m ahead all through the approach, the mount and the first 0.3 s of the flight
+    // (the tilted scan plane hitting the first risers), then nothing.
+    let (steps, _) = run(&p, 14.0, pitch_deg, move |t| (t < start + 0.3).then_some(1.5));
+    let top = |r: &Run| {
+        r.trace
+            .iter()
+            .filter(|(_, c)| c.phase == Phase::Climb)
+            .map(|(_, c)| c.forward_speed_m_s)
+            .fold(0.0, f64::max)
+    };
+    assert!(top(&clear) > p.speeds.landing_m_s);
+    assert!(
+        (top(&steps) - top(&clear)).abs() < 1e-9,
+        "climb speed {} with the early wall, {} without",
+        top(&steps),
+        top(&clear)
+    );
+}
+
+#[test]
 fn no_pitch_rise_aborts_the_approach_after_its_timeout() {
     let p = common::params();
     let (run, _) = run(&p, p.sequencer.approach_timeout_s + 1.0, |_| 0.0, |_| None);
