@@ -273,12 +273,12 @@ fn with_both_heading_sources_lost_the_robot_comes_to_a_controlled_stop() {
         c.summary
     );
     assert_eq!(c.f("wall_contacts"), 0.0);
-    // The estimator says DEGRADED a second after the last heading, the supervisor revokes the
-    // permit 1.5 s later: the robot drives at most ~2.5 s on the gyros alone.
+    // The estimator says DEGRADED 2 s after the last heading, the supervisor revokes the permit
+    // 1.5 s later: the robot drives at most ~3.5 s on the gyros alone.
     let e = c.events("sim_fault laser dropout");
     let stopped = e[0]["tracks_stopped_ms"].as_f64().expect("the tracks stopped");
     assert!(
-        (2_000.0..=3_200.0).contains(&stopped),
+        (3_000.0..=4_700.0).contains(&stopped),
         "stopped {stopped} ms after both were lost"
     );
     let at_stop = truth_at(
