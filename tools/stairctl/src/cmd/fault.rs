@@ -94,16 +94,20 @@ pub fn inject(
                 )
             })?,
     };
+    let name = send(pid, fault).map_err(|e| anyhow::anyhow!("{service}: {e}"))?;
+    Ok((pid, name))
+}
+
+/// Send `fault`'s signal to `pid`; the signal's name. Refuses a pid that is not `plausible`.
+pub fn send(pid: u32, fault: Fault) -> anyhow::Result<&'static str> {
+    anyhow::ensure!(plausible(pid), "refusing to signal pid {pid}");
     let (signal, name) = fault.signal();
     // SAFETY: kill with a single positive pid (never 0, 1 or our own: see `plausible`) and a
     // valid signal number.
     if unsafe { libc::kill(pid as i32, signal) } != 0 {
-        anyhow::bail!(
-            "{name} to {service} (pid {pid}): {}",
-            std::io::Error::last_os_error()
-        );
+        anyhow::bail!("{name} to pid {pid}: {}", std::io::Error::last_os_error());
     }
-    Ok((pid, name))
+    Ok(name)
 }
 
 /// A pid that may be signalled: not 0 or 1 (process groups, init) and not this process.

@@ -16,7 +16,7 @@ use stair_runtime::{Publisher, Runtime, Stamp, clock};
 
 use self::plan::{Action, ChaosPlan, PlannedEvent, Schedule};
 use self::timeline::EventRecord;
-use super::fault::{Fault, inject};
+use super::fault::{Fault, inject, send};
 use super::observe::observer;
 
 #[derive(Debug, clap::Args)]
@@ -68,7 +68,7 @@ impl Injector {
                 let service = event.service.as_deref().unwrap_or_default();
                 let fault = event.action.signal().unwrap_or(Fault::Kill);
                 match pid.filter(|_| fault != Fault::Cont) {
-                    Some(p) => signal(p, fault).map(|()| p),
+                    Some(p) => send(p, fault).map(|_| p),
                     None => inject(rt, service, fault, Duration::from_millis(300)).map(|(p, _)| p),
                 }
                 .map(|p| r.pid = Some(p))
@@ -97,19 +97,6 @@ impl Injector {
             .send(Stamp::sensor(clock::monotonic_ns()), &fault)?;
         Ok(())
     }
-}
-
-fn signal(pid: u32, fault: Fault) -> anyhow::Result<()> {
-    anyhow::ensure!(
-        pid > 1 && pid != std::process::id(),
-        "refusing to signal pid {pid}"
-    );
-    let (sig, name) = fault.signal();
-    // SAFETY: kill with one positive pid that is neither init nor this process, and a valid signal.
-    if unsafe { libc::kill(pid as i32, sig) } != 0 {
-        anyhow::bail!("{name} to pid {pid}: {}", std::io::Error::last_os_error());
-    }
-    Ok(())
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
