@@ -270,7 +270,7 @@ fn killing_the_estimator_revokes_the_permit_and_deactivates_the_controller_then_
 fn a_restarted_supervisor_adopts_the_running_set() {
     let mut rig = Rig::start("adopt", &set_toml(0, ""));
     rig.wait_chain_up();
-    let names = ["estimator", "controller", "worker"];
+    let names = SET;
     let before: Vec<u32> = names.iter().map(|n| rig.pid(n)).collect();
     // While a supervisor is alive, a second one refuses to start.
     let mut second = rig.ns.command(SUPERVISOR);

@@ -15,6 +15,8 @@ use system_tests::{Namespace, config_dir, eventually};
 pub const SUPERVISOR: &str = env!("CARGO_BIN_EXE_test_supervisor");
 pub const FAKE: &str = env!("CARGO_BIN_EXE_fake_service");
 pub const MS: u64 = 1_000_000;
+/// The processes `set_toml` always has.
+pub const SET: [&str; 3] = ["estimator", "controller", "worker"];
 
 /// The process set of these tests: a fake estimator (OK `ok_after_ms` after activation), a fake
 /// controller, a worker, and `extra` entries; the project's supervisor timing and restart limits.
@@ -262,10 +264,14 @@ impl Rig {
         self.wait(d, |_| false);
     }
 
+    /// The permit is granted and every process of the test set heartbeats: the permit needs only
+    /// the estimator and the controller, so the worker may come up after it.
     pub fn wait_chain_up(&mut self) {
         assert!(
-            self.wait(Duration::from_secs(10), Seen::permit_valid),
-            "the chain comes up and the permit is granted\n{}",
+            self.wait(Duration::from_secs(10), |s| {
+                s.permit_valid() && SET.iter().all(|n| s.last(n).is_some())
+            }),
+            "the chain comes up, the permit is granted and the set heartbeats\n{}",
             self.log_text()
         );
     }
