@@ -13,6 +13,9 @@
 //! contacts survive the noise while 3 broken-off edge ends agree by chance a few centimetres inside
 //! (measured: 2 frames in 43, 10 % off). Those frames are rare, and the centring controller's
 //! hysteresis band is far wider than 15 %.
+//!
+//! The same grid rocked as the simulator rocks the body on the nosings (roll and a lift of the
+//! front, both ways across the grid) shows what fitting the roll buys (`vision::plane`).
 
 use nalgebra::{Rotation3, Vector3};
 use perception::vision::{CameraModel as VisionCamera, StairEdgeDetector};
@@ -22,18 +25,47 @@ use stairsim::sensors::Pose;
 use stairsim::sensors::camera::CameraModel;
 use stairsim::{Scenario, Staircase};
 
-/// The body on the flight at (x, y), heading `theta`, rolled by `roll` (rad).
-fn on_flight(stairs: &Staircase, x: f64, y: f64, theta: f64, roll: f64) -> Pose {
+/// The body on the flight at (x, y), heading `theta`, its front lifted by `bump` and rolled by
+/// `roll` (rad; the simulator's rocking on the nosings).
+fn on_flight(stairs: &Staircase, x: f64, y: f64, theta: f64, bump: f64, roll: f64) -> Pose {
     let alpha = stairs.inclination();
     Pose {
         rotation: Rotation3::from_axis_angle(&Vector3::y_axis(), -alpha)
             * Rotation3::from_axis_angle(&Vector3::z_axis(), theta)
+            * Rotation3::from_axis_angle(&Vector3::y_axis(), -bump)
             * Rotation3::from_axis_angle(&Vector3::x_axis(), roll),
         position: Vector3::new(x, y, stairs.rise + x * alpha.tan()),
     }
 }
 
+/// The heading the estimator's body-plane model predicts for the pose (what vision measures):
+/// `atan2(m_x, m_y)` of the flight's lateral axis in the body frame. It equals `theta` without roll
+/// and differs from it by a thousandth of it at a degree of roll.
+fn body_plane_heading(pose: &Pose) -> f64 {
+    let m = pose.rotation.inverse() * Vector3::y();
+    m.x.atan2(m.y)
+}
+
+/// How a pose is rocked, and whether vision fits the roll (`fit_plane_roll`).
+#[derive(Clone, Copy)]
+struct Rocking {
+    roll_rad: f64,
+    bump_rad: f64,
+    fit_roll: bool,
+}
+
+impl Rocking {
+    const FLAT: Self = Self {
+        roll_rad: 0.0,
+        bump_rad: 0.0,
+        fit_roll: true,
+    };
+}
+
 fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
     v.sort_by(f64::total_cmp);
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
@@ -48,17 +80,16 @@ struct Scores {
     wall_err: Vec<f64>,
 }
 
-fn score(roll_rad: f64) -> Scores {
+fn score(rocking: Rocking) -> Scores {
     let dir = ConfigDir::at(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config"));
     let scenario: Scenario = dir.load("scenarios/paper_staircase.toml").unwrap();
     let robot: RobotModel = dir.load("robot.toml").unwrap();
     let perception: perception::PerceptionParams = dir.load(perception::PerceptionParams::FILE).unwrap();
     let stairs = Staircase::new(&scenario.staircase);
     let mut camera = CameraModel::new(&robot.sensors.camera, &scenario.sensors.camera, &stairs, 5);
-    let mut vision = StairEdgeDetector::new(
-        VisionCamera::from_robot(&robot.sensors.camera),
-        perception.vision.clone(),
-    );
+    let mut params = perception.vision.clone();
+    params.fit_plane_roll = rocking.fit_roll;
+    let mut vision = StairEdgeDetector::new(VisionCamera::from_robot(&robot.sensors.camera), params);
     let hw = stairs.half_width();
     let mut frame = camera.blank_frame();
     let (mut sq, mut frames, mut ratio_err, mut wall_err) = (0.0, 0, Vec::new(), Vec::new());
@@ -67,11 +98,21 @@ fn score(roll_rad: f64) -> Scores {
             for k in 0..3 {
                 let (x, y) = (0.2 + 0.3 * i as f64, -0.3 + 0.15 * j as f64);
                 let theta = (-12.0 + 12.0 * k as f64).to_radians();
-                camera.render(0.0, &on_flight(&stairs, x, y, theta, roll_rad), &mut frame);
+                // Rocked both ways across the grid, as the simulator's rocking swings.
+                let sign = if (i + j + k) % 2 == 0 { 1.0 } else { -1.0 };
+                let pose = on_flight(
+                    &stairs,
+                    x,
+                    y,
+                    theta,
+                    sign * rocking.bump_rad,
+                    sign * rocking.roll_rad,
+                );
+                camera.render(0.0, &pose, &mut frame);
                 let o = vision
                     .observe(&frame.pixels)
                     .unwrap_or_else(|e| panic!("x {x} y {y} theta {theta}: {e}"));
-                sq += (o.heading_rad - theta).powi(2);
+                sq += (o.heading_rad - body_plane_heading(&pose)).powi(2);
                 frames += 1;
                 let (dl, dr) = (hw - y, hw + y);
                 if let Some(ratio) = o.centre_ratio() {
@@ -92,7 +133,7 @@ fn score(roll_rad: f64) -> Scores {
 
 #[test]
 fn heading_and_centre_ratio_meet_the_targets_on_simulated_frames() {
-    let mut s = score(0.0);
+    let mut s = score(Rocking::FLAT);
     let walls = s.ratio_err.len();
     let (median, p95, worst) = (
         quantile(&mut s.ratio_err, 0.5),
@@ -143,14 +184,60 @@ fn heading_and_centre_ratio_meet_the_targets_on_simulated_frames() {
 }
 
 #[test]
-fn roll_breaks_the_papers_assumption_and_shows_in_the_heading() {
-    // The algorithm takes the body plane parallel to the edges' plane (no attitude input): a rolled
-    // body tilts the edges in the image, which reads as heading. Measured, not a target: with 1 deg
-    // of roll the heading RMS grows to a few times the static one.
-    let (flat, rolled) = (score(0.0), score(1f64.to_radians()));
+fn fitting_the_roll_on_the_nosings_makes_vision_immune_to_the_rocking() {
+    // The paper takes the body plane parallel to the edges' plane: a body rolled on the nosings
+    // tilts the edges in the image, which reads as heading, more for far edges than near ones.
+    // Fitted with the heading from that difference, the roll vanishes from the heading.
+    let rocked = |fit_roll| Rocking {
+        roll_rad: 1.5f64.to_radians(),
+        bump_rad: 1f64.to_radians(),
+        fit_roll,
+    };
+    let flat = score(Rocking::FLAT);
+    let flat_paper = score(Rocking {
+        fit_roll: false,
+        ..Rocking::FLAT
+    });
+    let paper = score(rocked(false));
+    let fitted = score(rocked(true));
     eprintln!(
-        "vision heading RMS: flat {:.3} deg, body rolled 1 deg {:.3} deg",
-        flat.heading_rms_deg, rolled.heading_rms_deg
+        "vision heading RMS: not rocked {:.3} deg (without the roll fit {:.3}); rocked 1.5 deg roll and 1 deg \
+         bump: roll fitted {:.3} deg, the paper's zero roll {:.3} deg",
+        flat.heading_rms_deg, flat_paper.heading_rms_deg, fitted.heading_rms_deg, paper.heading_rms_deg,
     );
-    assert!(rolled.heading_rms_deg > flat.heading_rms_deg, "roll must show");
+    assert!(
+        paper.heading_rms_deg > 1.5,
+        "the rocking must show without the fit: {:.3} deg",
+        paper.heading_rms_deg
+    );
+    assert!(
+        flat.heading_rms_deg <= 0.3,
+        "the fit costs a flat body little: {:.3} deg",
+        flat.heading_rms_deg
+    );
+    assert!(fitted.heading_rms_deg <= 0.5, "{:.3} deg", fitted.heading_rms_deg);
+    // The centring ratio under the rocking: with the paper's zero roll the contacts of different
+    // steps no longer agree and it is lost; in the fitted plane it comes back. It stays a few per
+    // cent off (measured: median 5 %, 2 % with the roll alone), because a lift of the front
+    // relative to the nosings is not known and moves the back-projected contacts along their rays.
+    let summary = |s: &Scores| {
+        let mut e = s.ratio_err.clone();
+        (e.len(), quantile(&mut e, 0.5), quantile(&mut e, 0.95))
+    };
+    for (name, s) in [
+        ("not rocked", &flat),
+        ("rocked, zero roll", &paper),
+        ("rocked, roll fitted", &fitted),
+    ] {
+        let (n, p50, p95) = summary(s);
+        eprintln!(
+            "{name}: d_L/d_R in {n} of {} frames, error median {:.2} %, p95 {:.2} %",
+            s.frames,
+            100.0 * p50,
+            100.0 * p95
+        );
+    }
+    let ((flat_n, _, _), (n, p50, _)) = (summary(&flat), summary(&fitted));
+    assert!(n >= flat_n / 2, "d_L/d_R in only {n} frames");
+    assert!(p50 <= 0.08, "d_L/d_R median error {:.1} %", 100.0 * p50);
 }

@@ -156,6 +156,7 @@ mod tests {
             horizontal_length_px: u1 - u0,
             rms_px: 0.1,
             pixels: 100,
+            roll_gain: 0.0,
             used: true,
         }
     }

@@ -28,6 +28,8 @@
 //! measured from the horizon in normalised units, `y_n = cos beta (v_m - v0) / f`: edges near the
 //! horizon are far away and say little.
 
+use nalgebra::{Matrix3, Vector3};
+
 /// What the vision algorithm needs to know about the camera (from `config/robot.toml`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CameraModel {
@@ -74,6 +76,48 @@ impl CameraModel {
     /// `v_at_centre` (see the module's derivation).
     pub fn heading_of_line(&self, k: f64, v_at_centre: f64) -> f64 {
         (k / self.below_horizon(v_at_centre)).atan()
+    }
+
+    /// Rotation taking body-frame vectors (x forward, y left, z up) into the camera frame.
+    fn body_to_camera(&self) -> Matrix3<f64> {
+        let (sb, cb) = self.pitch_down_rad.sin_cos();
+        Matrix3::new(0.0, -1.0, 0.0, -sb, 0.0, -cb, cb, 0.0, -sb)
+    }
+
+    /// The body-frame direction (pointing left) of the stair edge seen as the image line of slope
+    /// `k` crossing the principal column at row `v_at_centre`, given that the edge lies in a plane
+    /// of body-frame normal `normal` (the nosings' plane, [`super::plane::NosingPlane`]): the
+    /// intersection of that plane's direction with the plane through the projection centre and the
+    /// image line. `None` when the two are parallel.
+    ///
+    /// In normalised coordinates the image line through `(0, y_m)` and `(1, y_m + k)` spans a plane
+    /// of camera-frame normal `(0, y_m, 1) x (1, y_m + k, 1) = (-k, 1, -y_m)`. With `normal` the
+    /// body's z axis, `atan2(m_x, m_y)` of the result is [`Self::heading_of_line`] exactly.
+    pub fn edge_direction(&self, k: f64, v_at_centre: f64, normal: &Vector3<f64>) -> Option<Vector3<f64>> {
+        let y_m = (v_at_centre - self.cy) / self.focal_px;
+        let line_plane = self.body_to_camera().transpose() * Vector3::new(-k, 1.0, -y_m);
+        let m = line_plane.cross(normal);
+        let norm = m.norm();
+        if !norm.is_finite() || norm < 1e-9 {
+            return None;
+        }
+        Some(if m.y < 0.0 { -m / norm } else { m / norm })
+    }
+
+    /// Intersect a pixel's ray with the plane through the robot's centre (the body origin, on the
+    /// nosings) of body-frame normal `normal`: the body-frame point, or `None` when the ray misses
+    /// the plane ahead of the camera. With `normal` the body's z axis this is
+    /// [`Self::to_body_plane`].
+    pub fn to_plane(&self, u: f64, v: f64, normal: &Vector3<f64>) -> Option<Vector3<f64>> {
+        let ray_c = Vector3::new((u - self.cx) / self.focal_px, (v - self.cy) / self.focal_px, 1.0);
+        let ray = self.body_to_camera().transpose() * ray_c;
+        let centre = Vector3::new(self.forward_m, 0.0, self.height_m);
+        let along = normal.dot(&ray);
+        if along.abs() < 1e-12 {
+            return None;
+        }
+        let t = -normal.dot(&centre) / along;
+        (t > 1e-9).then(|| centre + t * ray)
     }
 
     /// Back-project a pixel onto the body plane (the nosings' plane, `height_m` below the camera):
@@ -147,6 +191,60 @@ mod tests {
                 let (x, y) = cam.to_body_plane(a.0, a.1).unwrap();
                 assert!((x - p(-0.3)[0]).abs() < 1e-9 && (y - p(-0.3)[1]).abs() < 1e-9);
             }
+        }
+    }
+
+    /// The image line of a stair edge through `p(t)` (body-frame points), as (k, v_m).
+    fn image_line(cam: &CameraModel, p: impl Fn(f64) -> [f64; 3]) -> (f64, f64) {
+        let (a, b) = (cam.project(p(-0.3)).unwrap(), cam.project(p(0.3)).unwrap());
+        let k = (b.1 - a.1) / (b.0 - a.0);
+        (k, a.1 + k * (cam.cx - a.0))
+    }
+
+    #[test]
+    fn edge_direction_under_the_body_plane_assumption_is_the_papers_heading() {
+        let cam = camera();
+        for theta_deg in [-40.0f64, -3.0, 0.0, 17.0, 44.0] {
+            let theta = theta_deg.to_radians();
+            let (axis, e) = ((theta.cos(), -theta.sin()), (theta.sin(), theta.cos()));
+            let (k, v_m) = image_line(&cam, |t| [1.2 * axis.0 + t * e.0, 1.2 * axis.1 + t * e.1, 0.0]);
+            let m = cam.edge_direction(k, v_m, &Vector3::z()).unwrap();
+            assert!((m.x.atan2(m.y) - cam.heading_of_line(k, v_m)).abs() < 1e-12);
+        }
+        let p = cam.to_plane(200.0, 400.0, &Vector3::z()).unwrap();
+        let (x, y) = cam.to_body_plane(200.0, 400.0).unwrap();
+        assert!((p.x - x).abs() < 1e-12 && (p.y - y).abs() < 1e-12 && p.z.abs() < 1e-12);
+    }
+
+    #[test]
+    fn edges_seen_from_a_body_rolled_on_the_nosings_give_the_true_heading_in_their_plane() {
+        use nalgebra::Rotation3;
+        let cam = camera();
+        for (theta_deg, roll_deg) in [(0.0f64, 1.0f64), (12.0, -2.0), (-30.0, 3.0)] {
+            // Body relative to the nosings' plane P (x up the flight, z its normal): heading theta,
+            // then rolled.
+            let r_pb = Rotation3::from_axis_angle(&Vector3::z_axis(), theta_deg.to_radians())
+                * Rotation3::from_axis_angle(&Vector3::x_axis(), roll_deg.to_radians());
+            let body = |p: Vector3<f64>| {
+                let b = r_pb.inverse() * p;
+                [b.x, b.y, b.z]
+            };
+            // A nosing 1.1 m ahead of the robot's centre, in the plane, along P's y.
+            let (k, v_m) = image_line(&cam, |t| body(Vector3::new(1.1, t, 0.0)));
+            let normal = r_pb.inverse() * Vector3::z();
+            let m = cam.edge_direction(k, v_m, &normal).unwrap();
+            let truth = r_pb.inverse() * Vector3::y();
+            assert!(
+                (m - truth).norm() < 1e-9,
+                "{theta_deg} {roll_deg}: {m} vs {truth}"
+            );
+            // The paper's assumption reads the roll as heading.
+            let paper = cam.heading_of_line(k, v_m);
+            assert!((paper - truth.x.atan2(truth.y)).abs() > 0.5f64.to_radians());
+            // Back-projection onto that plane finds the nosing's points.
+            let (u, v) = cam.project(body(Vector3::new(1.1, 0.2, 0.0))).unwrap();
+            let p = cam.to_plane(u, v, &normal).unwrap();
+            assert!((r_pb * p - Vector3::new(1.1, 0.2, 0.0)).norm() < 1e-9);
         }
     }
 

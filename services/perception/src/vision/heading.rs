@@ -2,7 +2,10 @@
 //!
 //! Each edge gives a heading through [`CameraModel::heading_of_line`] and an uncertainty
 //! `sigma = 1 / y_n^2` (y_n: its normalised distance below the horizon at the principal column).
-//! Edges that disagree with the merit-weighted median heading are dropped; the frame's heading is
+//! Edges that disagree with the merit-weighted median heading are dropped (with
+//! `fit_plane_roll`: that disagree with the line `heading - g_i roll` fitted over them, the body's
+//! roll relative to the nosings, see [`super::plane`]; their headings are then taken in the fitted
+//! plane); the frame's heading is
 //! the mean of the rest weighted by their merit `L_h / sigma`, and its figure of merit is the paper's
 //! `G = sum(L_h) / sum(sigma)`. The heading variance reported to the Kalman filter is
 //! `variance_per_merit / G`, within the configured bounds: many long, near edges give a large G
@@ -10,12 +13,22 @@
 //!
 //! The centring measurement comes from the edges' end points: an end point that is not clipped by
 //! the image border is where the step meets a wall; back-projected onto the body plane it gives
-//! that wall's distance from the robot's centre along the flight's lateral direction.
+//! that wall's distance from the robot's centre along the flight's lateral direction. With the
+//! roll fitted ([`super::plane`]) that plane is the nosings' plane as the rolled body sees it.
 
 use super::bands;
 use super::camera::CameraModel;
 use super::line::EdgeLine;
+use super::plane::{NosingPlane, RollFit, fit_heading_and_roll};
 use super::{StairEdge, VisionParams};
+
+/// The roll step of the numerical roll gain, rad.
+const ROLL_STEP_RAD: f64 = 1e-4;
+/// Consensus rounds: about the weighted median, then about each fitted (heading, roll).
+const CONSENSUS_ROUNDS: usize = 4;
+/// The first round's tolerance, as a multiple of `heading_consensus_deg`: far edges of a rolled
+/// body stray several degrees from the median before the roll is known.
+const FIRST_ROUND_WIDENING: f64 = 3.0;
 
 /// What the edges of one frame say.
 #[derive(Debug, Clone, PartialEq)]
@@ -25,10 +38,13 @@ pub struct EdgeVerdict {
     pub merit: f64,
     pub d_left_m: Option<f64>,
     pub d_right_m: Option<f64>,
+    pub plane_roll_rad: Option<f64>,
 }
 
-/// Interpret each fitted line as a stair edge (heading, sigma); lines at or above the horizon, or
-/// implying a heading beyond +-45 deg, cannot be stair edges and are skipped.
+/// Interpret each fitted line as a stair edge (heading, sigma, roll gain); lines at or above the
+/// horizon, or implying a heading beyond +-45 deg, cannot be stair edges and are skipped. The
+/// heading is the paper's (the body plane as the nosings' plane); the roll gain is how it moves
+/// with the body's roll relative to the nosings ([`super::plane`]).
 pub fn to_stair_edges(
     lines: &[EdgeLine],
     camera: &CameraModel,
@@ -52,6 +68,15 @@ pub fn to_stair_edges(
             continue;
         }
         let y_n = camera.below_horizon(v_m);
+        let in_plane = |roll_rad: f64| {
+            camera
+                .edge_direction(k, v_m, &NosingPlane { roll_rad }.normal())
+                .map(|m| m.x.atan2(m.y))
+        };
+        let roll_gain = match (in_plane(ROLL_STEP_RAD), in_plane(-ROLL_STEP_RAD)) {
+            (Some(up), Some(down)) => (up - down) / (2.0 * ROLL_STEP_RAD),
+            _ => 0.0,
+        };
         out.push(StairEdge {
             start: [a.0, a.1],
             end: [b.0, b.1],
@@ -62,6 +87,7 @@ pub fn to_stair_edges(
             horizontal_length_px: l.horizontal_length(),
             rms_px: l.rms_px,
             pixels: l.moments.n as usize,
+            roll_gain,
             used: false,
         });
     }
@@ -94,17 +120,32 @@ pub fn judge(
     let mut items: Vec<(f64, f64)> = edges.iter().map(|e| (e.heading_rad, merit(e))).collect();
     let median = weighted_median(&mut items)?;
     let tol = params.heading_consensus_deg.to_radians();
-    let (mut sw, mut swh, mut sum_lh, mut sum_sigma, mut used) = (0.0, 0.0, 0.0, 0.0, 0);
-    for e in edges.iter_mut() {
-        e.used = (e.heading_rad - median).abs() <= tol;
-        if e.used {
-            let w = merit(e);
-            sw += w;
-            swh += w * e.heading_rad;
-            sum_lh += e.horizontal_length_px;
-            sum_sigma += e.sigma;
-            used += 1;
+    let plane = if params.fit_plane_roll {
+        let fit = RollFit {
+            min_gain_spread: params.roll_fit_min_gain_spread,
+            max_roll_rad: params.max_plane_roll_deg.to_radians(),
+        };
+        consensus_with_roll(edges, median, tol, &fit, merit)
+    } else {
+        for e in edges.iter_mut() {
+            e.used = (e.heading_rad - median).abs() <= tol;
         }
+        None
+    };
+    let (mut sw, mut swh, mut sum_lh, mut sum_sigma, mut used) = (0.0, 0.0, 0.0, 0.0, 0);
+    for e in edges.iter_mut().filter(|e| e.used) {
+        // The exact heading in the fitted plane (the fit is linear in the roll).
+        if let Some(p) = plane
+            && let Some(m) = camera.edge_direction(e.slope, e.v_at_centre, &p.normal())
+        {
+            e.heading_rad = m.x.atan2(m.y);
+        }
+        let w = merit(e);
+        sw += w;
+        swh += w * e.heading_rad;
+        sum_lh += e.horizontal_length_px;
+        sum_sigma += e.sigma;
+        used += 1;
     }
     if used < params.min_edges || sw <= 0.0 {
         return None;
@@ -116,14 +157,51 @@ pub fn judge(
         params.heading_sigma_max_deg.to_radians(),
     );
     let variance = (params.variance_per_merit / g).clamp(lo * lo, hi * hi);
-    let (d_left_m, d_right_m) = wall_distances(edges, polarity, heading, camera, params);
+    let plane_used = plane.unwrap_or_default();
+    let (d_left_m, d_right_m) = wall_distances(edges, polarity, heading, camera, &plane_used, params);
     Some(EdgeVerdict {
         heading_rad: heading,
         heading_variance_rad2: variance,
         merit: g,
         d_left_m,
         d_right_m,
+        plane_roll_rad: plane.map(|p| p.roll_rad),
     })
+}
+
+/// Mark the edges that agree with one (heading, roll) line and return the nosings' plane of the
+/// last fit (`None` when no fit could separate roll from heading: then the consensus is the
+/// paper's, about the median with zero roll).
+fn consensus_with_roll(
+    edges: &mut [StairEdge],
+    median: f64,
+    tol: f64,
+    fit: &RollFit,
+    merit: impl Fn(&StairEdge) -> f64,
+) -> Option<NosingPlane> {
+    let mark = |edges: &mut [StairEdge], (heading, roll): (f64, f64), tol: f64| {
+        for e in edges.iter_mut() {
+            e.used = (e.heading_rad - (heading - e.roll_gain * roll)).abs() <= tol;
+        }
+    };
+    mark(edges, (median, 0.0), FIRST_ROUND_WIDENING * tol);
+    let mut line = None;
+    for _ in 1..CONSENSUS_ROUNDS {
+        match fit_heading_and_roll(edges, &merit, fit) {
+            Some(l) => {
+                line = Some(l);
+                mark(edges, l, tol);
+            }
+            None => break,
+        }
+    }
+    match line {
+        Some((_, roll_rad)) => Some(NosingPlane { roll_rad }),
+        None => {
+            mark(edges, (median, 0.0), tol);
+            None
+        }
+    }
 }
 
 /// Distances of the left and right walls from the used edges' unclipped end points (a dark band's
@@ -147,6 +225,7 @@ fn wall_distances(
     polarity: &[Option<bool>],
     heading: f64,
     camera: &CameraModel,
+    plane: &NosingPlane,
     params: &VisionParams,
 ) -> (Option<f64>, Option<f64>) {
     let m = params.border_margin_px;
@@ -156,9 +235,10 @@ fn wall_distances(
             && p[1] >= m
             && p[1] <= camera.height as f64 - 1.0 - m
     };
-    // The flight's left direction in the body frame.
-    let (lx, ly) = (heading.sin(), heading.cos());
-    let lateral = |p: [f64; 2]| camera.to_body_plane(p[0], p[1]).map(|(x, y)| x * lx + y * ly);
+    // The flight's left direction in the body frame (the edges'), on the nosings' plane.
+    let left = plane.edge_direction(heading);
+    let normal = plane.normal();
+    let lateral = |p: [f64; 2]| camera.to_plane(p[0], p[1], &normal).map(|b| b.dot(&left));
     let mut lefts: Vec<f64> = Vec::new();
     let mut rights: Vec<f64> = Vec::new();
     // How far out any used edge reaches on each side, clipped end points included.
@@ -251,6 +331,7 @@ mod tests {
             horizontal_length_px: b.0 - a.0,
             rms_px: 0.1,
             pixels: 100,
+            roll_gain: 0.0,
             used: true,
         }
     }
@@ -267,7 +348,14 @@ mod tests {
                 edge(&cam, [x, 0.3 + 0.2 * tol * k as f64 / 4.0], [x, -0.6])
             })
             .collect();
-        let (l, r) = wall_distances(&edges, &[None; 5][..edges.len()], 0.0, &cam, &p);
+        let (l, r) = wall_distances(
+            &edges,
+            &[None; 5][..edges.len()],
+            0.0,
+            &cam,
+            &NosingPlane::default(),
+            &p,
+        );
         assert!((r.unwrap() - 0.6).abs() < 1e-6, "{r:?}");
         assert!(
             (l.unwrap() - 0.3).abs() < tol,
@@ -281,7 +369,14 @@ mod tests {
         let mut clipped = edge(&cam, [x, y], [x, -0.6]);
         clipped.start = [u_border + 1.0, v];
         edges.push(clipped);
-        let (l, r) = wall_distances(&edges, &[None; 5][..edges.len()], 0.0, &cam, &p);
+        let (l, r) = wall_distances(
+            &edges,
+            &[None; 5][..edges.len()],
+            0.0,
+            &cam,
+            &NosingPlane::default(),
+            &p,
+        );
         assert_eq!(l, None, "no left wall in view");
         assert!(
             (r.unwrap() - 0.6).abs() < 1e-6,

@@ -20,6 +20,7 @@ mod heading;
 mod line;
 mod link;
 mod params;
+pub mod plane;
 
 use serde::Serialize;
 
@@ -42,7 +43,8 @@ pub struct StairEdge {
     pub slope: f64,
     /// y_m: the row where the edge's line crosses the principal column, px.
     pub v_at_centre: f64,
-    /// The heading this edge implies, rad.
+    /// The heading this edge implies, rad: in the body plane, or for a used edge of a frame whose
+    /// roll was fitted, in the fitted nosings' plane.
     pub heading_rad: f64,
     /// The paper's sigma = 1 / y_m^2 (y_m normalised, from the horizon).
     pub sigma: f64,
@@ -50,6 +52,9 @@ pub struct StairEdge {
     pub horizontal_length_px: f64,
     pub rms_px: f64,
     pub pixels: usize,
+    /// d(heading)/d(roll of the body relative to the nosings' plane) for this edge: near edges
+    /// barely move with the roll, far ones a lot.
+    pub roll_gain: f64,
     /// Whether the edge agreed with the frame's heading and was used.
     pub used: bool,
 }
@@ -65,6 +70,9 @@ pub struct StairEdges {
     pub merit: f64,
     pub d_left_m: Option<f64>,
     pub d_right_m: Option<f64>,
+    /// The body's roll relative to the nosings (left side up), fitted from the edges' headings;
+    /// `None` when it was not fitted (configured off, or edges too few or too alike).
+    pub plane_roll_rad: Option<f64>,
     pub edges: Vec<StairEdge>,
     pub stats: FrameStats,
 }
@@ -241,6 +249,7 @@ impl StairEdgeDetector {
             merit: verdict.merit,
             d_left_m: verdict.d_left_m,
             d_right_m: verdict.d_right_m,
+            plane_roll_rad: verdict.plane_roll_rad,
             edges,
             stats,
         })

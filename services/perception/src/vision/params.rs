@@ -68,6 +68,14 @@ pub struct VisionParams {
     /// Bounds of the reported heading standard deviation, deg.
     pub heading_sigma_floor_deg: f64,
     pub heading_sigma_max_deg: f64,
+    /// Fit the body's roll relative to the nosings with the heading (see `vision::plane`) rather
+    /// than take the paper's zero, which reads the rocking's roll as heading.
+    pub fit_plane_roll: bool,
+    /// The edges' roll gains must spread by this much (weighted standard deviation, rad of
+    /// heading per rad of roll) for roll and heading to be told apart.
+    pub roll_fit_min_gain_spread: f64,
+    /// A fitted roll beyond this is refused (the frame is then read with zero roll), deg.
+    pub max_plane_roll_deg: f64,
 }
 
 impl Validate for VisionParams {
@@ -112,5 +120,12 @@ impl Validate for VisionParams {
             self.heading_sigma_max_deg >= self.heading_sigma_floor_deg,
             "must be at least heading_sigma_floor_deg",
         );
+        v.range(
+            "roll_fit_min_gain_spread",
+            self.roll_fit_min_gain_spread,
+            0.01,
+            100.0,
+        );
+        v.range("max_plane_roll_deg", self.max_plane_roll_deg, 0.1, 30.0);
     }
 }
