@@ -21,6 +21,8 @@
 //!   bias, per axis in deg/s. The scale error (0.5 %) is not part of the bias, so at high rates the
 //!   estimate may legitimately absorb a little of it.
 
+use std::collections::VecDeque;
+
 use estimator::AttitudeEstimate;
 use estimator::quat::wrap_angle;
 use serde::Serialize;
@@ -57,6 +59,11 @@ pub struct EstimatorAccuracy {
     pub heading_mean_deg: Option<f64>,
     /// The same for the ZYX yaw (`AttitudeEstimate::heading_rad` against `Truth::yaw_zyx`), deg.
     pub yaw_zyx_rms_deg: Option<f64>,
+    /// RMS of each laser scan's and each camera frame's heading against the true body-plane
+    /// heading at its capture time, over the ascent interval, deg: perception in motion (rocking,
+    /// blur-free but noisy), what the filter is fed.
+    pub laser_heading_rms_deg: Option<f64>,
+    pub vision_heading_rms_deg: Option<f64>,
     /// Comparisons made during the ascent (one per gyro sample).
     pub ascent_comparisons: u64,
     /// The true biases when the gyros were switched on: the error of knowing nothing, deg/s.
@@ -138,6 +145,13 @@ pub struct AccuracyTracker {
     ascent: Ascent,
     heading: ErrorSums,
     yaw_zyx: ErrorSums,
+    laser: ErrorSums,
+    vision: ErrorSums,
+    /// How many of the stack's sensor headings have been scored.
+    sensor_cursor: usize,
+    /// The true body-plane heading of the last second's steps (t, rad), for the sensors' capture
+    /// times.
+    recent_truth: VecDeque<(f64, f64)>,
     power_on_bias_deg_s: Option<[f64; 3]>,
     initialised_s: Option<f64>,
     bias: Vec<BiasSample>,
@@ -146,6 +160,9 @@ pub struct AccuracyTracker {
     /// The latest step's bias sample, appended at the end if the period left it out.
     latest_bias: Option<BiasSample>,
 }
+
+/// How far back the tracker keeps the truth: beyond any sensor's capture-to-delivery time.
+const TRUTH_MEMORY_S: f64 = 1.0;
 
 /// The body-plane heading of the true orientation: the staircase's y axis seen in the body's x-y
 /// plane, `atan2(m_x, m_y)` with `m = R_SB^T e_y` (the estimator's `HeadingModel::BodyPlane`).
@@ -164,6 +181,10 @@ impl AccuracyTracker {
             ascent: Ascent::Before,
             heading: ErrorSums::default(),
             yaw_zyx: ErrorSums::default(),
+            laser: ErrorSums::default(),
+            vision: ErrorSums::default(),
+            sensor_cursor: 0,
+            recent_truth: VecDeque::new(),
             power_on_bias_deg_s: None,
             initialised_s: None,
             bias: Vec::new(),
@@ -184,6 +205,7 @@ impl AccuracyTracker {
             Ascent::During if truth.x >= sim.staircase().last_nosing_x() => Ascent::After,
             a => a,
         };
+        self.score_sensors(t, true_body_plane_heading(sim), stack);
         let Some(est) = stack.filter().and_then(|f| f.estimate()) else {
             return;
         };
@@ -203,6 +225,40 @@ impl AccuracyTracker {
         self.yaw_zyx.add(wrap_angle(est.heading_rad - truth.yaw_zyx));
     }
 
+    /// Score the sensor headings produced since the last step against the truth at their capture.
+    fn score_sensors(&mut self, t: f64, truth_heading: f64, stack: &Stack) {
+        self.recent_truth.push_back((t, truth_heading));
+        while self
+            .recent_truth
+            .front()
+            .is_some_and(|&(t0, _)| t - t0 > TRUTH_MEMORY_S)
+        {
+            self.recent_truth.pop_front();
+        }
+        let new = &stack.sensor_headings()[self.sensor_cursor..];
+        self.sensor_cursor += new.len();
+        if self.ascent != Ascent::During {
+            return;
+        }
+        for h in new {
+            let at = self
+                .recent_truth
+                .partition_point(|&(t0, _)| t0 < h.measured_s - 1e-9);
+            let Some(&(t0, truth)) = self.recent_truth.get(at) else {
+                continue;
+            };
+            if (t0 - h.measured_s).abs() > 1e-3 {
+                continue;
+            }
+            let sums = if h.vision {
+                &mut self.vision
+            } else {
+                &mut self.laser
+            };
+            sums.add(wrap_angle(h.heading_rad - truth));
+        }
+    }
+
     /// The report, its bias series ending with the climb's last step.
     pub fn finish(mut self) -> EstimatorAccuracy {
         if let Some(b) = self.latest_bias
@@ -215,6 +271,8 @@ impl AccuracyTracker {
             heading_max_abs_deg: self.heading.max_abs_deg(),
             heading_mean_deg: self.heading.mean_deg(),
             yaw_zyx_rms_deg: self.yaw_zyx.rms_deg(),
+            laser_heading_rms_deg: self.laser.rms_deg(),
+            vision_heading_rms_deg: self.vision.rms_deg(),
             ascent_comparisons: self.heading.n,
             power_on_bias_deg_s: self.power_on_bias_deg_s.unwrap_or([0.0; 3]),
             initialised_s: self.initialised_s,

@@ -60,6 +60,9 @@ pub struct Profile {
     pub fuse_at_measurement_time: bool,
     /// Pass the laser's wall ahead to the sequencer, which then slows down before the landing.
     pub landing_slow_down: bool,
+    /// Vision fits the body's roll on the nosings with the heading (perception.toml's
+    /// `fit_plane_roll` for this algorithm: the paper's vision takes it as zero).
+    pub fit_plane_roll: bool,
     /// Changes to `config/controller.toml` for this algorithm only.
     #[serde(default)]
     pub controller: ControllerOverrides,

@@ -76,6 +76,9 @@ pub struct ClimbSummary {
     /// RMS and max |error| of its body-plane heading over the ascent interval, deg.
     pub estimator_heading_rms_deg: Option<f64>,
     pub estimator_heading_max_abs_deg: Option<f64>,
+    /// Each scan's and frame's heading against the truth at its capture, RMS over the ascent, deg.
+    pub laser_heading_rms_deg: Option<f64>,
+    pub vision_heading_rms_deg: Option<f64>,
     /// Gyro bias estimate minus true bias (x, y, z), deg/s, at the first estimate and at the end.
     pub gyro_bias_error_initial_deg_s: Option<[f64; 3]>,
     pub gyro_bias_error_final_deg_s: Option<[f64; 3]>,
@@ -99,6 +102,8 @@ impl ClimbSummary {
             pipeline: stack.stats(),
             estimator_heading_rms_deg: accuracy.heading_rms_deg,
             estimator_heading_max_abs_deg: accuracy.heading_max_abs_deg,
+            laser_heading_rms_deg: accuracy.laser_heading_rms_deg,
+            vision_heading_rms_deg: accuracy.vision_heading_rms_deg,
             gyro_bias_error_initial_deg_s: accuracy.bias_error_initial_deg_s(),
             gyro_bias_error_final_deg_s: accuracy.bias_error_final_deg_s(),
         }
@@ -123,6 +128,9 @@ pub struct AlgorithmSummary {
     /// climbs that have a filter, deg.
     pub estimator_heading_rms_deg: Option<f64>,
     pub estimator_heading_rms_worst_deg: Option<f64>,
+    /// Perception in motion: the mean over the climbs of each one's sensor heading RMS, deg.
+    pub laser_heading_rms_deg: Option<f64>,
+    pub vision_heading_rms_deg: Option<f64>,
     pub climbs: Vec<ClimbSummary>,
 }
 
@@ -153,6 +161,8 @@ impl AlgorithmSummary {
                 .iter()
                 .filter_map(|c| c.estimator_heading_rms_deg)
                 .reduce(f64::max),
+            laser_heading_rms_deg: m(|c| c.laser_heading_rms_deg),
+            vision_heading_rms_deg: m(|c| c.vision_heading_rms_deg),
             climbs,
         }
     }

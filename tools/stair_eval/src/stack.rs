@@ -41,6 +41,8 @@ pub struct Pipeline {
     pub use_filter: bool,
     pub fuse_at_measurement_time: bool,
     pub landing_slow_down: bool,
+    /// Vision fits the body's roll on the nosings (perception.toml `fit_plane_roll`, replaced here).
+    pub fit_plane_roll: bool,
     pub controller: ControllerParams,
 }
 
@@ -58,6 +60,8 @@ impl Pipeline {
                 use_filter: false,
                 fuse_at_measurement_time: false,
                 landing_slow_down: false,
+                // The previous algorithm's vision, as published.
+                fit_plane_roll: false,
                 controller: base.clone(),
             },
             Algorithm::Paper | Algorithm::Beyond => {
@@ -73,6 +77,7 @@ impl Pipeline {
                     use_filter: true,
                     fuse_at_measurement_time: p.fuse_at_measurement_time,
                     landing_slow_down: p.landing_slow_down,
+                    fit_plane_roll: p.fit_plane_roll,
                     controller: p.controller.apply(base),
                 }
             }
@@ -133,8 +138,20 @@ pub struct Stack {
     vision_centre: Option<Stamped<f64>>,
     wall_ahead: Option<Stamped<f64>>,
     stats: PipelineStats,
+    /// Every heading perception gave, at production (before the estimator's delay line): what the
+    /// accuracy tracker scores against the truth at capture time.
+    sensor_headings: Vec<SensorHeading>,
     last_command: Option<controller::Command>,
     log: Option<Vec<LogEntry>>,
+}
+
+/// One heading observation of a laser scan or a camera frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorHeading {
+    pub vision: bool,
+    /// When the scan or frame was taken, s.
+    pub measured_s: f64,
+    pub heading_rad: f64,
 }
 
 /// One line of the optional event log (for diagnosis and plots; off by default).
@@ -190,7 +207,10 @@ impl Stack {
             ranges: Vec::with_capacity(robot.sensors.laser.beams as usize),
             vision: StairEdgeDetector::new(
                 CameraModel::from_robot(&robot.sensors.camera),
-                perception.vision.clone(),
+                perception::vision::VisionParams {
+                    fit_plane_roll: pipeline.fit_plane_roll,
+                    ..perception.vision.clone()
+                },
             ),
             frame_gate: pipeline.vision_rate_hz.map(|hz| RefCell::new(Decimator::new(hz))),
             filter: pipeline.use_filter.then(|| AttitudeFilter::new(*filter)),
@@ -208,6 +228,7 @@ impl Stack {
             vision_centre: None,
             wall_ahead: None,
             stats: PipelineStats::default(),
+            sensor_headings: Vec::new(),
             last_command: None,
             log: None,
         })
@@ -226,6 +247,11 @@ impl Stack {
         if let Some(l) = &mut self.log {
             l.push(e);
         }
+    }
+
+    /// Every heading perception has given so far, in production order.
+    pub fn sensor_headings(&self) -> &[SensorHeading] {
+        &self.sensor_headings
     }
 
     pub fn pipeline(&self) -> &Pipeline {
@@ -416,6 +442,13 @@ impl Autonomy for Stack {
         scan_ranges_m(scan, self.laser_geometry.max_range_m, &mut self.ranges);
         let outcome = self.laser.observe_seq(&self.ranges, self.stats.scans);
         self.stats.laser_observations += u64::from(outcome.is_ok());
+        if let Ok(w) = &outcome {
+            self.sensor_headings.push(SensorHeading {
+                vision: false,
+                measured_s: scan.measured_s,
+                heading_rad: w.heading_rad,
+            });
+        }
         let obs = Observation::Laser {
             measured_s: scan.measured_s,
             outcome,
@@ -432,6 +465,13 @@ impl Autonomy for Stack {
         self.stats.frames += 1;
         let outcome = self.vision.observe(&frame.pixels);
         self.stats.vision_observations += u64::from(outcome.is_ok());
+        if let Ok(e) = &outcome {
+            self.sensor_headings.push(SensorHeading {
+                vision: true,
+                measured_s: frame.captured_s,
+                heading_rad: e.heading_rad,
+            });
+        }
         let obs = Observation::Vision {
             measured_s: frame.captured_s,
             outcome,

@@ -1,17 +1,16 @@
-//! Perception against the simulator's own sensor models (perception's targets: heading error RMS
-//! <= 1.5 deg for vision and <= 1.0 deg for the laser, d_L/d_R within 5 %).
+//! The laser against the simulator's own laser model (perception's targets: heading error RMS
+//! <= 1.0 deg, d_L/d_R within 5 %), on the flight and on the approach floor. Vision against the
+//! simulator's camera is perception's own test (`services/perception/tests/vision_stairsim.rs`).
 //!
 //! Poses on the calibrated staircase: O on the nosing line of the flight (the body plane is the
-//! nosings' plane) and on the approach floor, across the stairwell and +-12 deg of heading; frames and
-//! scans come from stairsim's camera and laser models with their noise, ground truth from the pose.
+//! nosings' plane) and on the approach floor, across the stairwell and +-12 deg of heading; scans
+//! come from stairsim's laser model with its noise, ground truth from the pose.
 
 use nalgebra::{Rotation3, Vector3};
 use perception::laser::{ScanGeometry, WallExtractor};
-use perception::vision::{CameraModel as VisionCamera, StairEdgeDetector};
 use stair_config::ConfigDir;
 use stair_config::robot::RobotModel;
 use stairsim::sensors::Pose;
-use stairsim::sensors::camera::CameraModel;
 use stairsim::sensors::laser::LaserModel;
 use stairsim::{Scenario, Staircase};
 
@@ -112,63 +111,4 @@ fn laser_heading_and_wall_ratio_on_simulated_scans() {
     );
     assert!(rms <= 1.0, "laser heading RMS {rms:.3} deg");
     assert!(worst <= 0.05, "laser d_L/d_R off by {:.1} %", 100.0 * worst);
-}
-
-#[test]
-fn vision_heading_and_wall_ratio_on_simulated_frames() {
-    let f = fixture();
-    let mut camera = CameraModel::new(&f.robot.sensors.camera, &f.scenario.sensors.camera, &f.stairs, 5);
-    let mut vision = StairEdgeDetector::new(
-        VisionCamera::from_robot(&f.robot.sensors.camera),
-        f.perception.vision.clone(),
-    );
-    let mut frame = camera.blank_frame();
-    let mut measure = |roll: f64| {
-        let (mut sq, mut n, mut ratio_err) = (0.0, 0usize, Vec::new());
-        for (x, y, theta) in flight_poses().step_by(2) {
-            camera.render(0.0, &on_flight(&f.stairs, x, y, theta, roll), &mut frame);
-            let o = vision
-                .observe(&frame.pixels)
-                .unwrap_or_else(|e| panic!("x {x} y {y} theta {theta}: {e}"));
-            sq += (o.heading_rad - theta).powi(2);
-            n += 1;
-            if let Some(ratio) = o.centre_ratio() {
-                ratio_err.push((ratio / ((0.75 - y) / (0.75 + y)) - 1.0).abs());
-            }
-        }
-        ((sq / n as f64).sqrt().to_degrees(), n, ratio_err)
-    };
-    let (rms, n, mut ratio_err) = measure(0.0);
-    let walls = ratio_err.len();
-    let (median, p90, worst) = (
-        quantile(&mut ratio_err, 0.5),
-        quantile(&mut ratio_err, 0.9),
-        quantile(&mut ratio_err, 1.0),
-    );
-    let within5 = ratio_err.iter().filter(|e| **e <= 0.05).count();
-    let (rms_rolled, _, _) = measure(1f64.to_radians());
-    eprintln!(
-        "vision on {n} simulated frames: heading RMS {rms:.3} deg (with the body rolled 1 deg: {rms_rolled:.2} deg); \
-         d_L/d_R in {walls} frames: error median {:.1} %, 90 % within {:.1} %, worst {:.1} %, within 5 %: {within5}",
-        100.0 * median,
-        100.0 * p90,
-        100.0 * worst
-    );
-    assert!(rms <= 1.5, "vision heading RMS {rms:.3} deg");
-    assert!(
-        walls >= n / 5,
-        "both walls' contacts in only {walls} of {n} frames"
-    );
-    // Where a dark wall meets the dark nosing band, only the band's lower boundary (2 cm below the
-    // nosing plane) may reach that wall; perception pairs the band's two edges (vision/bands.rs) so
-    // the contact is taken on the nosing line. The 5 % target holds for 90 % of the frames here; a
-    // few frames where noise breaks the edges near one wall stay ~10 % off (perception's own
-    // vision_stairsim test asserts the 95th percentile on its pose grid).
-    assert!(
-        p90 <= 0.05 && worst <= 0.15,
-        "d_L/d_R errors: p90 {p90:.3}, worst {worst:.3}"
-    );
-    // Roll breaks the paper's assumption (body plane parallel to the edges' plane): the edges tilt
-    // in the image and the heading moves by several times the roll.
-    assert!(rms_rolled > rms, "roll must show");
 }
