@@ -7,6 +7,13 @@ use std::time::Duration;
 
 use serialport::{ClearBuffer, SerialPort, TTYPort};
 
+/// How long `bytes` take on a line at `baud` bits per second, 8N1 (10 bits a byte): what a sample
+/// stamped at its last byte is late by. At the LMS-200's 38400 baud a 361-beam scan telegram takes
+/// 190 ms, at the TCM2's 9600 baud an output word about 30 ms: far more than any process hop.
+pub fn line_time_ns(bytes: usize, baud: u32) -> u64 {
+    (bytes as u64 * 10 * 1_000_000_000) / u64::from(baud.max(1))
+}
+
 /// Why the serial line failed.
 #[derive(Debug, thiserror::Error)]
 pub enum SerialError {
@@ -89,3 +96,16 @@ impl SerialLine {
 /// What a driver does while it waits on the line: the process publishes its heartbeat and checks
 /// for a termination request. Returns `false` to abandon the wait (the process is stopping).
 pub type Idle<'a> = &'a mut dyn FnMut() -> bool;
+
+#[cfg(test)]
+mod line_time_tests {
+    use super::line_time_ns;
+
+    #[test]
+    fn a_scan_telegram_takes_190_ms_at_38400_baud() {
+        // 361 beams x 2 bytes + 7 more payload bytes + 4 header + 2 CRC (the 100 deg field is shorter).
+        let ms = line_time_ns(361 * 2 + 7 + 6, 38_400) as f64 / 1e6;
+        assert!((ms - 191.4).abs() < 0.01, "{ms}");
+        assert_eq!(line_time_ns(96, 9_600), 100_000_000);
+    }
+}

@@ -77,6 +77,11 @@ fn lms200_bring_up_stream_garble_dropout_and_recovery() {
         let msg = laser::to_message(&s.scan, &settings, d.format()).unwrap();
         assert_eq!(msg.count, 361);
     }
+    // A scan is stamped when it was taken, its telegram's 190.6 ms on the line before it was read.
+    let next = scans(&mut d, 1, Duration::from_secs(1));
+    let read_ns = stair_runtime::clock::monotonic_ns();
+    let stamp_age_ms = (read_ns - next[0].t_ns) as f64 / 1e6;
+    assert!((185.0..260.0).contains(&stamp_age_ms), "{stamp_age_ms} ms");
     // 732 bytes at 38400 baud: 190.6 ms per scan.
     let mean_ms = (got[3].t_ns - got[0].t_ns) as f64 / 3.0 / 1e6;
     println!("LMS-200 scan period over the pty at 38400 baud: {mean_ms:.1} ms");

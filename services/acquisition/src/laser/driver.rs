@@ -19,12 +19,12 @@ use std::path::Path;
 use std::time::Duration;
 
 use stair_protocols::lms200::{
-    BaudRate, DEFAULT_PASSWORD, HostCommand, Lms200Counters, Lms200Event, Lms200Parser, LmsReply,
-    ModeSwitchResult, OperatingMode, RangeFormat, RangeUnit, Scan,
+    BaudRate, DEFAULT_PASSWORD, HEADER_LEN, HostCommand, Lms200Counters, Lms200Event, Lms200Parser, LmsReply,
+    ModeSwitchResult, OperatingMode, RangeFormat, RangeUnit, Scan, TRAILER_LEN,
 };
 use stair_runtime::clock;
 
-use crate::serial::{Idle, SerialError, SerialLine};
+use crate::serial::{Idle, SerialError, SerialLine, line_time_ns};
 
 /// What the driver asks of the scanner and how long it waits.
 #[derive(Debug, Clone, PartialEq)]
@@ -70,7 +70,9 @@ pub struct LaserCounters {
     pub bringups: u64,
 }
 
-/// A scan and when its telegram's last byte was read (CLOCK_MONOTONIC ns).
+/// A scan and when it was taken (CLOCK_MONOTONIC ns): its telegram's last byte was read then
+/// plus the telegram's time on the line (the LMS-200 sends a scan when its sweep is done; the
+/// 13 ms sweep itself is not taken off).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TimedScan {
     pub scan: Scan,
@@ -318,7 +320,9 @@ impl Lms200Driver {
             match LmsReply::decode(&t.payload, self.format) {
                 Ok(LmsReply::Scan(scan)) => {
                     self.counters.scans += 1;
-                    newest = Some(TimedScan { scan, t_ns });
+                    let wire = HEADER_LEN + t.payload.len() + TRAILER_LEN;
+                    let taken_ns = t_ns.saturating_sub(line_time_ns(wire, self.line.baud()));
+                    newest = Some(TimedScan { scan, t_ns: taken_ns });
                 }
                 _ => self.counters.rejected += 1,
             }

@@ -14,7 +14,7 @@ use stair_protocols::tcm2::{
 };
 use stair_runtime::clock;
 
-use crate::serial::{Idle, SerialError, SerialLine};
+use crate::serial::{Idle, SerialError, SerialLine, line_time_ns};
 
 /// What the driver asks of the TCM2 and how long it waits.
 #[derive(Debug, Clone, PartialEq)]
@@ -54,7 +54,8 @@ pub struct TiltCounters {
     pub bringups: u64,
 }
 
-/// An output word and when its line ended (CLOCK_MONOTONIC ns).
+/// An output word and when it was measured (CLOCK_MONOTONIC ns): its line ended then plus the
+/// sentence's time on the line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TimedWord {
     pub word: OutputWord,
@@ -164,7 +165,11 @@ impl Tcm2Driver {
             if let Tcm2Event::Output(word) = e {
                 if word.pitch_deg.is_some() && word.roll_deg.is_some() {
                     self.counters.words += 1;
-                    newest = Some(TimedWord { word, t_ns });
+                    let line_ns = line_time_ns(word.encode().len(), self.line.baud());
+                    newest = Some(TimedWord {
+                        word,
+                        t_ns: t_ns.saturating_sub(line_ns),
+                    });
                 } else {
                     self.counters.no_tilt += 1;
                 }
