@@ -86,7 +86,7 @@ fn run(args: &Args) -> anyhow::Result<Outcome> {
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     }
     eprintln!("{}", result.metrics.summary());
-    Ok(result.metrics.outcome)
+    Ok(result.metrics.report.outcome)
 }
 
 fn main() -> ExitCode {

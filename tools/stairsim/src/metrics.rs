@@ -50,7 +50,9 @@ pub struct ClimbReport {
     pub max_abs_heading_deg: f64,
     pub wall_contacts: u32,
     pub landing_speed_m_s: Option<f64>,
-    /// Decimated truth (every `run.truth_period_s`).
+    /// Decimated truth (every `run.truth_period_s`); not part of the report's JSON (the truth
+    /// CSV carries it).
+    #[serde(skip)]
     pub truth: Vec<Truth>,
 }
 

@@ -18,7 +18,7 @@ use serde::Serialize;
 use shm_types::SimPhase;
 
 use super::world::{LoopStats, TruthRecord};
-use crate::metrics::{ClimbReport, Outcome};
+use crate::metrics::ClimbReport;
 
 /// The CSV's header line.
 pub const TRUTH_CSV_HEADER: &str = "t_s,x_m,y_m,heading_deg,pitch_deg,roll_deg,speed_m_s,d_left_m,d_right_m,\
@@ -44,36 +44,15 @@ pub struct RealtimeStats {
 /// The metrics file's content.
 #[derive(Debug, Clone, Serialize)]
 pub struct MetricsFile {
-    pub outcome: Outcome,
-    pub seed: u64,
-    pub duration_s: f64,
-    pub ascent_time_s: Option<f64>,
-    pub flight_length_m: f64,
-    pub v_eff_cm_s: Option<f64>,
-    pub theta_rms_deg: Option<f64>,
-    pub ln_dl_dr_rms: Option<f64>,
-    pub max_abs_heading_deg: f64,
-    pub wall_contacts: u32,
-    pub landing_speed_m_s: Option<f64>,
+    /// The Table 1 metrics, the same report fast mode gives (flattened: one flat JSON object).
+    #[serde(flatten)]
+    pub report: ClimbReport,
     pub realtime: RealtimeStats,
 }
 
 impl MetricsFile {
-    pub fn new(r: &ClimbReport, realtime: RealtimeStats) -> Self {
-        Self {
-            outcome: r.outcome,
-            seed: r.seed,
-            duration_s: r.duration_s,
-            ascent_time_s: r.ascent_time_s,
-            flight_length_m: r.flight_length_m,
-            v_eff_cm_s: r.v_eff_cm_s,
-            theta_rms_deg: r.theta_rms_deg,
-            ln_dl_dr_rms: r.ln_dl_dr_rms,
-            max_abs_heading_deg: r.max_abs_heading_deg,
-            wall_contacts: r.wall_contacts,
-            landing_speed_m_s: r.landing_speed_m_s,
-            realtime,
-        }
+    pub fn new(report: ClimbReport, realtime: RealtimeStats) -> Self {
+        Self { report, realtime }
     }
 
     pub fn write(&self, path: &Path) -> std::io::Result<()> {
@@ -84,22 +63,22 @@ impl MetricsFile {
     /// The human summary printed to stderr.
     pub fn summary(&self) -> String {
         let opt = |v: Option<f64>, unit: &str| v.map_or("-".to_string(), |v| format!("{v:.2}{unit}"));
-        let s = &self.realtime;
+        let (r, s) = (&self.report, &self.realtime);
         format!(
             "stairsim: {:?} after {:.1} s (seed {})\n  ascent {}  V_eff {}  theta_RMS {}  RMS ln(dL/dR) {}  \
              max |theta| {:.1} deg  wall contacts {}  landing speed {}\n  realtime: {} steps, {} overruns \
              ({:.3} s slipped, at most {} steps per wake), faults {} applied / {} refused / {} expired, \
              {} frames, {} truth samples, wall {:.1} s, cpu {:.1} s",
-            self.outcome,
-            self.duration_s,
-            self.seed,
-            opt(self.ascent_time_s, " s"),
-            opt(self.v_eff_cm_s, " cm/s"),
-            opt(self.theta_rms_deg, " deg"),
-            opt(self.ln_dl_dr_rms, ""),
-            self.max_abs_heading_deg,
-            self.wall_contacts,
-            opt(self.landing_speed_m_s, " m/s"),
+            r.outcome,
+            r.duration_s,
+            r.seed,
+            opt(r.ascent_time_s, " s"),
+            opt(r.v_eff_cm_s, " cm/s"),
+            opt(r.theta_rms_deg, " deg"),
+            opt(r.ln_dl_dr_rms, ""),
+            r.max_abs_heading_deg,
+            r.wall_contacts,
+            opt(r.landing_speed_m_s, " m/s"),
             s.loop_stats.steps,
             s.loop_stats.overruns,
             s.loop_stats.slipped_s,
@@ -185,8 +164,13 @@ mod tests {
 
     #[test]
     fn the_outcome_is_a_string_in_the_json() {
-        let report = crate::metrics::MetricAccumulator::new(2.0).report(Outcome::ReachedTop, 3, 10.0, 2.5);
-        let json = serde_json::to_value(MetricsFile::new(&report, RealtimeStats::default())).unwrap();
+        let report = crate::metrics::MetricAccumulator::new(2.0).report(
+            crate::metrics::Outcome::ReachedTop,
+            3,
+            10.0,
+            2.5,
+        );
+        let json = serde_json::to_value(MetricsFile::new(report, RealtimeStats::default())).unwrap();
         assert_eq!(json["outcome"], "ReachedTop");
         assert_eq!(json["realtime"]["steps"], 0);
         assert!(json["ascent_time_s"].is_null());

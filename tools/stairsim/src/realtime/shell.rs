@@ -216,7 +216,7 @@ pub fn run(
         cpu_time_s: cpu_time_s() - cpu_start,
     };
     Ok(RealtimeResult {
-        metrics: MetricsFile::new(&world.report(), stats),
+        metrics: MetricsFile::new(world.report(), stats),
         series: world.series().to_vec(),
     })
 }
