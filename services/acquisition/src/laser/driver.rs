@@ -70,8 +70,8 @@ pub struct LaserCounters {
     pub bringups: u64,
 }
 
-/// A scan and when it was taken (CLOCK_MONOTONIC ns): its telegram's last byte was read then
-/// plus the telegram's time on the line (the LMS-200 sends a scan when its sweep is done; the
+/// A scan and when it was taken (CLOCK_MONOTONIC ns): when its telegram's last byte was read, less
+/// the telegram's time on the line (the LMS-200 sends a scan when its sweep is done; the
 /// 13 ms sweep itself is not taken off).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TimedScan {

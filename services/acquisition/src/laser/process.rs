@@ -1,5 +1,6 @@
 //! The laser process (`acq-laser`): bring the LMS-200 up, publish every scan on `sensors/scan`
-//! stamped at the end of its telegram, and bring it up again whenever the stream is lost.
+//! stamped when it was taken (its telegram's last byte less its time on the line), and bring it up
+//! again whenever the stream is lost.
 
 use std::path::Path;
 use std::time::Duration;

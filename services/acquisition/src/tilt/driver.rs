@@ -54,7 +54,7 @@ pub struct TiltCounters {
     pub bringups: u64,
 }
 
-/// An output word and when it was measured (CLOCK_MONOTONIC ns): its line ended then plus the
+/// An output word and when it was measured (CLOCK_MONOTONIC ns): when its line ended, less the
 /// sentence's time on the line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TimedWord {

@@ -1,5 +1,6 @@
 //! The tilt process (`acq-tilt`): bring the TCM2 up, publish every word with pitch and roll on
-//! `sensors/tilt` stamped at the end of its line, and bring it up again when the stream is lost.
+//! `sensors/tilt` stamped when it was measured (its line's end less its time on the line), and bring
+//! it up again when the stream is lost.
 
 use std::path::Path;
 use std::time::Duration;
