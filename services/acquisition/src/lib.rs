@@ -18,6 +18,7 @@ pub mod gate;
 pub mod housekeeping;
 pub mod laser;
 pub mod serial;
+pub mod serial_process;
 pub mod tilt;
 
 pub use config::AcquisitionConfig;
