@@ -25,25 +25,35 @@ macro_rules! plain_messages {
     };
 }
 
-plain_messages!(
-    GyroSample,
-    TiltSample,
-    LaserScan,
-    CameraFrame,
-    CanFrame,
-    MotorFeedback,
-    LaserWalls,
-    VisionEdges,
-    AttitudeEstimate,
-    EstimatorCheckpoint,
-    TrackCommand,
-    DrivePermit,
-    Heartbeat,
-    LatencySnapshot,
-    LifecycleRequest,
-    LifecycleResponse,
-    SimTruth,
-    SimFault,
-    SimDevices,
-    BenchSmall,
-);
+/// Expands `$m!(T, ...)` with every message type that travels on a topic (all but the
+/// blackboard's [`EstimatorCheckpoint`]): the one list for code that must handle each of them, such
+/// as the recorder's codecs. A new topic type is added here.
+#[macro_export]
+macro_rules! with_topic_messages {
+    ($m:ident) => {
+        $m! {
+            GyroSample,
+            TiltSample,
+            LaserScan,
+            CameraFrame,
+            CanFrame,
+            MotorFeedback,
+            LaserWalls,
+            VisionEdges,
+            AttitudeEstimate,
+            TrackCommand,
+            DrivePermit,
+            Heartbeat,
+            LatencySnapshot,
+            LifecycleRequest,
+            LifecycleResponse,
+            SimTruth,
+            SimFault,
+            SimDevices,
+            BenchSmall,
+        }
+    };
+}
+
+with_topic_messages!(plain_messages);
+plain_messages!(EstimatorCheckpoint);

@@ -170,27 +170,7 @@ pub fn codec_for<T: 'static>() -> Option<Codec> {
             })*
         };
     }
-    find!(
-        GyroSample,
-        TiltSample,
-        LaserScan,
-        CameraFrame,
-        CanFrame,
-        MotorFeedback,
-        LaserWalls,
-        VisionEdges,
-        AttitudeEstimate,
-        TrackCommand,
-        DrivePermit,
-        Heartbeat,
-        LatencySnapshot,
-        LifecycleRequest,
-        LifecycleResponse,
-        SimTruth,
-        SimFault,
-        SimDevices,
-        BenchSmall,
-    );
+    shm_types::with_topic_messages!(find);
     None
 }
 
