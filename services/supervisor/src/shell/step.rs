@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use iceoryx2::config::Config;
 use shm_types::{FixedName, LifecycleRequest, Message, ProcessState};
 use stair_config::processes::ProcessSet;
-use stair_runtime::{Runtime, Stamp, clock};
+use stair_runtime::{Received, Runtime, Stamp, Subscriber, clock};
 use tracing::{error, info, warn};
 
 use super::ipc::{self, Ports};
@@ -18,6 +18,21 @@ pub struct ChildEnv {
     pub prefix: String,
     pub config_dir: String,
     pub sim: bool,
+}
+
+/// Hand every sample waiting on `sub` to `each`; a receive error is logged and ends the drain (the
+/// rest waits for the next wake-up).
+fn receive_all<T: Message>(sub: &Subscriber<T>, mut each: impl FnMut(&Received<T>)) {
+    loop {
+        match sub.receive() {
+            Ok(Some(s)) => each(&s),
+            Ok(None) => break,
+            Err(e) => {
+                warn!("{e}");
+                break;
+            }
+        }
+    }
 }
 
 /// Counters of the supervisor's heartbeat besides `restart:<process>`.
@@ -106,67 +121,33 @@ impl Shell {
     }
 
     fn drain(&mut self, ports: &Ports, now: u64) {
-        let mut failures = Vec::new();
-        loop {
-            match ports.heartbeats.receive() {
-                Ok(Some(hb)) => {
-                    if let Some(id) = self.core.id_of(hb.process.as_str()) {
-                        let e = Event::Heartbeat {
-                            id,
-                            pid: hb.pid,
-                            state: hb.state,
-                            core_mask: hb.core_mask,
-                            at_ns: hb.header().published_ns,
-                        };
-                        self.core.on_event(now, e);
-                    }
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    failures.push(e);
-                    break;
-                }
-            }
-        }
-        loop {
-            match ports.responses.receive() {
-                Ok(Some(r)) => {
-                    if let Some(id) = self.core.id_of(r.process.as_str()) {
-                        let e = Event::Answer {
-                            id,
-                            request_id: r.request_id,
-                            state: r.state,
-                            accepted: r.accepted == 1,
-                            at_ns: r.header().published_ns,
-                        };
-                        self.core.on_event(now, e);
-                    }
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    failures.push(e);
-                    break;
-                }
-            }
-        }
-        loop {
-            match ports.attitude.receive() {
-                Ok(Some(a)) => {
-                    let e = Event::Attitude {
-                        status: a.status,
-                        at_ns: a.header().published_ns,
-                    };
-                    self.core.on_event(now, e);
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    failures.push(e);
-                    break;
-                }
-            }
-        }
-        for e in failures {
-            warn!("{e}");
+        let (core, mut events) = (&self.core, Vec::new());
+        receive_all(&ports.heartbeats, |hb| {
+            events.extend(core.id_of(hb.process.as_str()).map(|id| Event::Heartbeat {
+                id,
+                pid: hb.pid,
+                state: hb.state,
+                core_mask: hb.core_mask,
+                at_ns: hb.header().published_ns,
+            }));
+        });
+        receive_all(&ports.responses, |r| {
+            events.extend(core.id_of(r.process.as_str()).map(|id| Event::Answer {
+                id,
+                request_id: r.request_id,
+                state: r.state,
+                accepted: r.accepted == 1,
+                at_ns: r.header().published_ns,
+            }));
+        });
+        receive_all(&ports.attitude, |a| {
+            events.push(Event::Attitude {
+                status: a.status,
+                at_ns: a.header().published_ns,
+            });
+        });
+        for e in events {
+            self.core.on_event(now, e);
         }
     }
 
