@@ -134,6 +134,37 @@ mod tests {
         assert_eq!(fit_heading_and_roll(&steep, |_| 1.0, &FIT), None);
     }
 
+    proptest::proptest! {
+        /// Any heading and roll within the bound come back from noiseless edges with spread
+        /// gains, whatever the weights; outliers marked unused change nothing.
+        #[test]
+        fn the_fit_recovers_any_heading_and_roll(
+            theta in -0.7f64..0.7,
+            roll in -0.09f64..0.09,
+            gains in proptest::collection::vec(0.5f64..12.0, 3..20),
+            weights in proptest::collection::vec(0.1f64..10.0, 20),
+        ) {
+            let spread = {
+                let m = gains.iter().sum::<f64>() / gains.len() as f64;
+                (gains.iter().map(|g| (g - m).powi(2)).sum::<f64>() / gains.len() as f64).sqrt()
+            };
+            proptest::prop_assume!(spread > 1.0);
+            let mut edges: Vec<StairEdge> = gains
+                .iter()
+                .map(|&g| edge((theta - g * roll).to_degrees(), g))
+                .collect();
+            let mut outlier = edge(40.0, 3.0);
+            outlier.used = false;
+            edges.push(outlier);
+            let weight = |e: &StairEdge| weights[(e.roll_gain * 7.0) as usize % weights.len()];
+            // Weights as uneven as these can shrink the weighted spread to ~0.26 (19 equal near
+            // gains heavy, one far gain light): the bound here stays below that.
+            let fit = RollFit { min_gain_spread: 0.1, ..FIT };
+            let (t, r) = fit_heading_and_roll(&edges, weight, &fit).unwrap();
+            proptest::prop_assert!((t - theta).abs() < 1e-9 && (r - roll).abs() < 1e-9);
+        }
+    }
+
     #[test]
     fn edges_lie_in_the_plane_and_read_back_as_the_heading() {
         let plane = NosingPlane { roll_rad: 0.03 };
