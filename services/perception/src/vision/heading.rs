@@ -340,6 +340,10 @@ mod tests {
     fn a_chance_cluster_of_broken_edges_is_not_a_wall_when_other_edges_reach_beyond_it() {
         let (cam, p) = shipped();
         let tol = p.wall_cluster_m;
+        let walls = |edges: &[StairEdge]| {
+            let polarity = vec![None; edges.len()];
+            wall_distances(edges, &polarity, 0.0, &cam, &NosingPlane::default(), &p)
+        };
         // Edges at 1.0 .. 1.6 m ahead, all ending on the right at a wall 0.6 m away, and broken
         // off on the left at 0.3 m (within the cluster width of one another).
         let mut edges: Vec<StairEdge> = (0..4)
@@ -348,14 +352,7 @@ mod tests {
                 edge(&cam, [x, 0.3 + 0.2 * tol * k as f64 / 4.0], [x, -0.6])
             })
             .collect();
-        let (l, r) = wall_distances(
-            &edges,
-            &[None; 5][..edges.len()],
-            0.0,
-            &cam,
-            &NosingPlane::default(),
-            &p,
-        );
+        let (l, r) = walls(&edges);
         assert!((r.unwrap() - 0.6).abs() < 1e-6, "{r:?}");
         assert!(
             (l.unwrap() - 0.3).abs() < tol,
@@ -369,14 +366,7 @@ mod tests {
         let mut clipped = edge(&cam, [x, y], [x, -0.6]);
         clipped.start = [u_border + 1.0, v];
         edges.push(clipped);
-        let (l, r) = wall_distances(
-            &edges,
-            &[None; 5][..edges.len()],
-            0.0,
-            &cam,
-            &NosingPlane::default(),
-            &p,
-        );
+        let (l, r) = walls(&edges);
         assert_eq!(l, None, "no left wall in view");
         assert!(
             (r.unwrap() - 0.6).abs() < 1e-6,
