@@ -104,6 +104,11 @@ impl CameraModel {
         Some(if m.y < 0.0 { -m / norm } else { m / norm })
     }
 
+    /// Where the projection centre is in the body frame (relative to the robot's centre).
+    fn centre_in_body(&self) -> Vector3<f64> {
+        Vector3::new(self.forward_m, 0.0, self.height_m)
+    }
+
     /// Intersect a pixel's ray with the plane through the robot's centre (the body origin, on the
     /// nosings) of body-frame normal `normal`: the body-frame point, or `None` when the ray misses
     /// the plane ahead of the camera. With `normal` the body's z axis this is
@@ -111,7 +116,7 @@ impl CameraModel {
     pub fn to_plane(&self, u: f64, v: f64, normal: &Vector3<f64>) -> Option<Vector3<f64>> {
         let ray_c = Vector3::new((u - self.cx) / self.focal_px, (v - self.cy) / self.focal_px, 1.0);
         let ray = self.body_to_camera().transpose() * ray_c;
-        let centre = Vector3::new(self.forward_m, 0.0, self.height_m);
+        let centre = self.centre_in_body();
         let along = normal.dot(&ray);
         if along.abs() < 1e-12 {
             return None;
@@ -124,32 +129,19 @@ impl CameraModel {
     /// body-frame (x forward, y left) position relative to the robot's centre, or `None` at or
     /// above the horizon.
     pub fn to_body_plane(&self, u: f64, v: f64) -> Option<(f64, f64)> {
-        let (x, y) = ((u - self.cx) / self.focal_px, (v - self.cy) / self.focal_px);
-        let (sb, cb) = self.pitch_down_rad.sin_cos();
-        let q = y * cb + sb;
-        if q <= 1e-9 {
-            return None;
-        }
-        let forward = self.height_m * (cb - y * sb) / q;
-        let left = -x * self.height_m / q;
-        Some((forward + self.forward_m, left))
+        self.to_plane(u, v, &Vector3::z()).map(|p| (p.x, p.y))
     }
 
     /// Project a body-frame point (relative to the robot's centre, z up from the body plane) into
     /// the image, or `None` behind the camera. The inverse of [`Self::to_body_plane`] for z = 0.
     pub fn project(&self, body: [f64; 3]) -> Option<(f64, f64)> {
-        let (px, py, pz) = (body[0] - self.forward_m, body[1], body[2] - self.height_m);
-        let (sb, cb) = self.pitch_down_rad.sin_cos();
-        let zc = px * cb - pz * sb;
-        if zc <= 1e-9 {
-            return None;
-        }
-        let xc = -py;
-        let yc = -px * sb - pz * cb;
-        Some((
-            self.cx + self.focal_px * xc / zc,
-            self.cy + self.focal_px * yc / zc,
-        ))
+        let q = self.body_to_camera() * (Vector3::from(body) - self.centre_in_body());
+        (q.z > 1e-9).then(|| {
+            (
+                self.cx + self.focal_px * q.x / q.z,
+                self.cy + self.focal_px * q.y / q.z,
+            )
+        })
     }
 }
 
