@@ -28,7 +28,7 @@ use estimator::quat::wrap_angle;
 use serde::Serialize;
 use stairsim::Simulator;
 
-use crate::stack::Stack;
+use crate::stack::{LogEntry, Stack};
 use crate::wiring;
 
 /// The bias estimate against the truth at one instant, deg/s, axes body x, y, z.
@@ -61,7 +61,7 @@ pub struct EstimatorAccuracy {
     pub yaw_zyx_rms_deg: Option<f64>,
     /// RMS of each laser scan's and each camera frame's heading against the true body-plane
     /// heading at its capture time, over the ascent interval, deg: perception in motion (rocking,
-    /// blur-free but noisy), what the filter is fed.
+    /// blur-free but noisy), what the filter is fed; from the stack's log (`None` with it off).
     pub laser_heading_rms_deg: Option<f64>,
     pub vision_heading_rms_deg: Option<f64>,
     /// Comparisons made during the ascent (one per gyro sample).
@@ -147,8 +147,8 @@ pub struct AccuracyTracker {
     yaw_zyx: ErrorSums,
     laser: ErrorSums,
     vision: ErrorSums,
-    /// How many of the stack's sensor headings have been scored.
-    sensor_cursor: usize,
+    /// How many entries of the stack's log have been looked at.
+    log_cursor: usize,
     /// The true body-plane heading of the last second's steps (t, rad), for the sensors' capture
     /// times.
     recent_truth: VecDeque<(f64, f64)>,
@@ -175,7 +175,7 @@ pub fn true_body_plane_heading(sim: &Simulator) -> f64 {
 
 impl AccuracyTracker {
     /// A tracker recording the biases every `bias_period_s` (the heading is compared at every
-    /// gyro sample).
+    /// gyro sample, the laser's and vision's headings when the stack's log is on).
     pub fn new(bias_period_s: f64) -> Self {
         Self {
             ascent: Ascent::Before,
@@ -183,7 +183,7 @@ impl AccuracyTracker {
             yaw_zyx: ErrorSums::default(),
             laser: ErrorSums::default(),
             vision: ErrorSums::default(),
-            sensor_cursor: 0,
+            log_cursor: 0,
             recent_truth: VecDeque::new(),
             power_on_bias_deg_s: None,
             initialised_s: None,
@@ -225,7 +225,8 @@ impl AccuracyTracker {
         self.yaw_zyx.add(wrap_angle(est.heading_rad - truth.yaw_zyx));
     }
 
-    /// Score the sensor headings produced since the last step against the truth at their capture.
+    /// Score the laser and vision headings the stack logged since the last step against the
+    /// truth at their capture (the log must be on: [`Stack::enable_log`]).
     fn score_sensors(&mut self, t: f64, truth_heading: f64, stack: &Stack) {
         self.recent_truth.push_back((t, truth_heading));
         while self
@@ -235,27 +236,35 @@ impl AccuracyTracker {
         {
             self.recent_truth.pop_front();
         }
-        let new = &stack.sensor_headings()[self.sensor_cursor..];
-        self.sensor_cursor += new.len();
+        let new = &stack.log()[self.log_cursor..];
+        self.log_cursor += new.len();
         if self.ascent != Ascent::During {
             return;
         }
-        for h in new {
+        for entry in new {
+            let (sums, measured_s, heading_rad) = match *entry {
+                LogEntry::Laser {
+                    measured_s,
+                    heading_rad,
+                    ..
+                } => (&mut self.laser, measured_s, heading_rad),
+                LogEntry::Vision {
+                    measured_s,
+                    heading_rad,
+                    ..
+                } => (&mut self.vision, measured_s, heading_rad),
+                LogEntry::Step { .. } => continue,
+            };
             let at = self
                 .recent_truth
-                .partition_point(|&(t0, _)| t0 < h.measured_s - 1e-9);
+                .partition_point(|&(t0, _)| t0 < measured_s - 1e-9);
             let Some(&(t0, truth)) = self.recent_truth.get(at) else {
                 continue;
             };
-            if (t0 - h.measured_s).abs() > 1e-3 {
+            if (t0 - measured_s).abs() > 1e-3 {
                 continue;
             }
-            let sums = if h.vision {
-                &mut self.vision
-            } else {
-                &mut self.laser
-            };
-            sums.add(wrap_angle(h.heading_rad - truth));
+            sums.add(wrap_angle(heading_rad - truth));
         }
     }
 

@@ -265,6 +265,8 @@ impl Setup {
         seed: u64,
     ) -> (ClimbReport, EstimatorAccuracy) {
         let mut tracker = AccuracyTracker::new(BIAS_SAMPLE_PERIOD_S);
+        // The tracker scores the logged laser and vision headings.
+        stack.enable_log();
         let report = run_climb_observed(&self.scenario, &self.robot, seed, stack, &mut |sim, stack| {
             tracker.observe(sim, stack)
         });

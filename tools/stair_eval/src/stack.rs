@@ -138,20 +138,8 @@ pub struct Stack {
     vision_centre: Option<Stamped<f64>>,
     wall_ahead: Option<Stamped<f64>>,
     stats: PipelineStats,
-    /// Every heading perception gave, at production (before the estimator's delay line): what the
-    /// accuracy tracker scores against the truth at capture time.
-    sensor_headings: Vec<SensorHeading>,
     last_command: Option<controller::Command>,
     log: Option<Vec<LogEntry>>,
-}
-
-/// One heading observation of a laser scan or a camera frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SensorHeading {
-    pub vision: bool,
-    /// When the scan or frame was taken, s.
-    pub measured_s: f64,
-    pub heading_rad: f64,
 }
 
 /// One line of the optional event log (for diagnosis and plots; off by default).
@@ -228,7 +216,6 @@ impl Stack {
             vision_centre: None,
             wall_ahead: None,
             stats: PipelineStats::default(),
-            sensor_headings: Vec::new(),
             last_command: None,
             log: None,
         })
@@ -247,11 +234,6 @@ impl Stack {
         if let Some(l) = &mut self.log {
             l.push(e);
         }
-    }
-
-    /// Every heading perception has given so far, in production order.
-    pub fn sensor_headings(&self) -> &[SensorHeading] {
-        &self.sensor_headings
     }
 
     pub fn pipeline(&self) -> &Pipeline {
@@ -442,13 +424,6 @@ impl Autonomy for Stack {
         scan_ranges_m(scan, self.laser_geometry.max_range_m, &mut self.ranges);
         let outcome = self.laser.observe_seq(&self.ranges, self.stats.scans);
         self.stats.laser_observations += u64::from(outcome.is_ok());
-        if let Ok(w) = &outcome {
-            self.sensor_headings.push(SensorHeading {
-                vision: false,
-                measured_s: scan.measured_s,
-                heading_rad: w.heading_rad,
-            });
-        }
         let obs = Observation::Laser {
             measured_s: scan.measured_s,
             outcome,
@@ -465,13 +440,6 @@ impl Autonomy for Stack {
         self.stats.frames += 1;
         let outcome = self.vision.observe(&frame.pixels);
         self.stats.vision_observations += u64::from(outcome.is_ok());
-        if let Ok(e) = &outcome {
-            self.sensor_headings.push(SensorHeading {
-                vision: true,
-                measured_s: frame.captured_s,
-                heading_rad: e.heading_rad,
-            });
-        }
         let obs = Observation::Vision {
             measured_s: frame.captured_s,
             outcome,
