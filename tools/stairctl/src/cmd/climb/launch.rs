@@ -41,31 +41,53 @@ pub fn stage_config(
 ) -> anyhow::Result<ConfigDir> {
     let target = run_dir.join("config");
     copy_toml_tree(source.root(), &target)?;
-    let controller = target.join("controller.toml");
-    let text =
-        std::fs::read_to_string(&controller).with_context(|| format!("reading {}", controller.display()))?;
-    let mut replaced = false;
-    let patched: Vec<String> = text
-        .lines()
-        .map(|line| {
-            if !replaced && line.trim_start().starts_with("algorithm") && line.contains('=') {
-                replaced = true;
-                format!(
-                    "algorithm = \"{}\"               # set by stairctl climb --algorithm",
-                    algorithm.config_value()
-                )
-            } else {
-                line.to_string()
-            }
-        })
-        .collect();
-    anyhow::ensure!(replaced, "{}: no `algorithm` key to set", controller.display());
-    std::fs::write(&controller, patched.join("\n") + "\n")?;
     let staged = ConfigDir::at(target);
+    patch_staged_key(
+        &staged,
+        "controller.toml",
+        None,
+        "algorithm",
+        algorithm.config_value(),
+    )?;
     // The copy must load as the original does (the algorithm value is checked by the controller's
     // own loader when it starts; the supervisor's set is checked here, before anything runs).
     staged.load::<stair_config::processes::ProcessSet>("processes.toml")?;
     Ok(staged)
+}
+
+/// Set `key` (in `[table]`, or at the top level for `None`) of `file` in a staged configuration to
+/// the string `value`, keeping the file's comments and layout, and mark the line as set by climb.
+///
+/// Only an existing key is replaced: a misspelt key or table is an error here rather than a file
+/// the process would refuse later (every configuration file denies unknown keys).
+pub fn patch_staged_key(
+    staged: &ConfigDir,
+    file: &str,
+    table: Option<&str>,
+    key: &str,
+    value: &str,
+) -> anyhow::Result<()> {
+    let path = staged.root().join(file);
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut doc: toml_edit::DocumentMut = text
+        .parse()
+        .with_context(|| format!("{}: not TOML", path.display()))?;
+    let where_ = table.map_or_else(|| key.to_string(), |t| format!("{t}.{key}"));
+    let parent = match table {
+        Some(t) => doc
+            .get_mut(t)
+            .and_then(toml_edit::Item::as_table_like_mut)
+            .with_context(|| format!("{}: no table [{t}]", path.display()))?,
+        None => doc.as_table_mut() as &mut dyn toml_edit::TableLike,
+    };
+    let item = parent
+        .get_mut(key)
+        .with_context(|| format!("{}: no key {where_} to set", path.display()))?;
+    let mut new = toml_edit::Value::from(value);
+    new.decor_mut().set_suffix("    # set by stairctl climb");
+    *item = toml_edit::Item::Value(new);
+    std::fs::write(&path, doc.to_string()).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
 }
 
 fn copy_toml_tree(from: &Path, to: &Path) -> anyhow::Result<()> {
@@ -273,4 +295,38 @@ pub fn restart_supervisor(config: &ConfigDir, prefix: &str, log_dir: &Path, n: u
         .stderr(err)
         .spawn()
         .context("restarting the supervisor")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_staged_key_is_set_with_its_comments_kept_and_a_missing_one_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("acquisition.toml");
+        std::fs::write(
+            &file,
+            "# head\n[can]\nbackend = \"iceoryx\"   # the bus\ninterface = \"can0\"\n\n[camera]\nsource = \"sim\"\n",
+        )
+        .unwrap();
+        let staged = ConfigDir::at(dir.path());
+        patch_staged_key(&staged, "acquisition.toml", Some("can"), "interface", "vcan0").unwrap();
+        let text = std::fs::read_to_string(&file).unwrap();
+        assert!(
+            text.starts_with("# head\n[can]\nbackend = \"iceoryx\"   # the bus\n"),
+            "{text}"
+        );
+        assert!(
+            text.contains("interface = \"vcan0\"    # set by stairctl climb"),
+            "{text}"
+        );
+        let doc: toml::Table = text.parse().unwrap();
+        assert_eq!(doc["can"]["interface"].as_str(), Some("vcan0"));
+        assert_eq!(doc["camera"]["source"].as_str(), Some("sim"));
+        let e = patch_staged_key(&staged, "acquisition.toml", Some("can"), "interfac", "x").unwrap_err();
+        assert!(e.to_string().contains("no key can.interfac"), "{e}");
+        let e = patch_staged_key(&staged, "acquisition.toml", Some("cam"), "source", "x").unwrap_err();
+        assert!(e.to_string().contains("no table [cam]"), "{e}");
+    }
 }
