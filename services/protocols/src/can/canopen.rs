@@ -49,6 +49,24 @@ impl CobFunction {
             _ => return None,
         })
     }
+
+    /// The 11-bit id of this function (the inverse of [`CobFunction::of`]), so receive filters
+    /// and test frames are derived from the same table the decoders use instead of hand-typed ids;
+    /// `None` for a node outside 1..=127 or a PDO number outside 1..=4.
+    pub fn id(self) -> Option<u16> {
+        let node_based = |base: u16, node: u8| (1..=127).contains(&node).then(|| base + u16::from(node));
+        let pdo = |n: u8, first: u16| (1..=4).contains(&n).then(|| first + 0x100 * u16::from(n - 1));
+        match self {
+            CobFunction::Nmt => Some(0x000),
+            CobFunction::Sync => Some(0x080),
+            CobFunction::Emergency(node) => node_based(0x080, node),
+            CobFunction::Tpdo(n, node) => node_based(pdo(n, 0x180)?, node),
+            CobFunction::Rpdo(n, node) => node_based(pdo(n, 0x200)?, node),
+            CobFunction::SdoResponse(node) => node_based(0x580, node),
+            CobFunction::SdoRequest(node) => node_based(0x600, node),
+            CobFunction::Heartbeat(node) => node_based(0x700, node),
+        }
+    }
 }
 
 /// NMT command specifiers (frame 0x000, `[cs, node]`).
@@ -417,6 +435,19 @@ mod tests {
     fn hex(f: &CanFrame) -> String {
         let data: String = f.payload().unwrap().iter().map(|b| format!("{b:02X}")).collect();
         format!("{:03X}#{data}", f.id)
+    }
+
+    #[test]
+    fn cob_ids_round_trip_through_the_function_table() {
+        for id in 0..=CanFrame::MAX_ID {
+            if let Some(f) = CobFunction::of(id) {
+                assert_eq!(f.id(), Some(id), "{f:?}");
+            }
+        }
+        assert_eq!(CobFunction::Tpdo(1, 16).id(), Some(0x190));
+        assert_eq!(CobFunction::Rpdo(4, 2).id(), Some(0x502));
+        assert_eq!(CobFunction::Heartbeat(0).id(), None);
+        assert_eq!(CobFunction::Tpdo(5, 1).id(), None);
     }
 
     #[test]

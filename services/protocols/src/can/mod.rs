@@ -5,9 +5,12 @@
 //! the robot) or the simulator's virtual bus, so everything above the socket is testable on a
 //! machine without kernel CAN.
 
+pub mod audit;
+pub mod candump;
 mod canopen;
 mod cia402;
 mod gyro;
+pub mod kernel_error;
 
 pub use canopen::{
     CobFunction, NmtCommand, NmtState, SdoAbortCode, SdoData, SdoRequest, SdoResponse, decode_heartbeat,
@@ -18,6 +21,7 @@ pub use cia402::{
     Cia402State, ControlCommand, ModeOfOperation, Rpdo1, Tpdo1, controlword, next_controlword, objects,
 };
 pub use gyro::{GyroFrameFormat, GyroSample};
+pub use kernel_error::{ErrorClass, KernelErrorFrame};
 
 /// Why a CAN frame was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
