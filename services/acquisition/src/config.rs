@@ -94,13 +94,34 @@ pub struct TiltParams {
 pub enum CameraSource {
     /// The simulator's frame grabber topic `sim/camera`.
     Sim,
+    /// A V4L2 capture node (`device`): the robot's frame grabber, or the simulator's frames
+    /// through a loopback node.
+    V4l2,
 }
 
+/// The camera process (`acq-camera`).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraParams {
     pub source: CameraSource,
+    /// No frame for this long is a missed deadline (counted; the process reports DEGRADED).
     pub frame_deadline_ms: u64,
+    /// The V4L2 capture node (`source = "v4l2"`).
+    pub device: String,
+    /// mmap buffers requested from the driver: enough that a late wake-up does not make the
+    /// driver drop a frame, few enough that the newest frame is not queued behind old ones.
+    pub buffers: u32,
+    /// Streaming but no frame for this long: the device is taken as hung and reopened.
+    pub stall_timeout_ms: u64,
+    /// First wait before reopening a failed or missing device; doubles up to `backoff_max_ms`.
+    pub backoff_initial_ms: u64,
+    pub backoff_max_ms: u64,
+}
+
+impl CameraParams {
+    pub fn frame_deadline(&self) -> Duration {
+        Duration::from_millis(self.frame_deadline_ms)
+    }
 }
 
 impl Validate for AcquisitionConfig {
@@ -181,5 +202,24 @@ impl Validate for TiltParams {
 impl Validate for CameraParams {
     fn validate(&self, v: &mut Validator) {
         v.range_int("frame_deadline_ms", self.frame_deadline_ms, 10, 10_000);
+        v.ensure(
+            "device",
+            !self.device.is_empty(),
+            "a V4L2 capture node such as /dev/video0",
+        );
+        v.range_int("buffers", self.buffers, 2, 32);
+        v.range_int("stall_timeout_ms", self.stall_timeout_ms, 100, 60_000);
+        v.ensure(
+            "stall_timeout_ms",
+            self.stall_timeout_ms >= self.frame_deadline_ms,
+            "must not be shorter than frame_deadline_ms: a late frame is overdue before the device is reopened",
+        );
+        v.range_int("backoff_initial_ms", self.backoff_initial_ms, 10, 10_000);
+        v.range_int("backoff_max_ms", self.backoff_max_ms, 10, 60_000);
+        v.ensure(
+            "backoff_max_ms",
+            self.backoff_max_ms >= self.backoff_initial_ms,
+            "must not be shorter than backoff_initial_ms",
+        );
     }
 }

@@ -6,7 +6,8 @@
 //!   `sensors/gyro`, the CiA 402 master of the track drives -> `sensors/motor_feedback`.
 //! * [`gate`]: the actuator gate in the CAN process, a pure function of the newest command, the
 //!   supervisor's permit and the drives' state.
-//! * [`camera`]: frames from the simulator's frame grabber topic -> `sensors/image`, zero-copy.
+//! * [`camera`]: frames from a V4L2 capture node or the simulator's frame grabber topic ->
+//!   `sensors/image`, zero-copy.
 //!
 //! The drivers' decoding is `stair_protocols`, the same code the simulator's device emulators
 //! encode with; the drivers add the I/O, the timeouts and the recovery.

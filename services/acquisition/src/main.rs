@@ -37,8 +37,8 @@ impl Bus {
 struct Args {
     #[arg(long, value_enum)]
     bus: Bus,
-    /// Serial device (laser, tilt); overrides acquisition.toml. "sim": the path the simulator
-    /// publishes on sim/devices.
+    /// Serial device (laser, tilt) or V4L2 capture node (camera); overrides acquisition.toml.
+    /// "sim": the path the simulator publishes on sim/devices (serial lines only).
     #[arg(long)]
     device: Option<String>,
 }
@@ -81,7 +81,7 @@ fn main() -> anyhow::Result<()> {
             let settings = acquisition::tilt::settings(&robot.sensors.tilt, &cfg.tilt);
             acquisition::tilt::process::run(&rt, &device, &settings)
         }
-        Bus::Camera => acquisition::camera::run(&rt, Duration::from_millis(cfg.camera.frame_deadline_ms)),
+        Bus::Camera => acquisition::camera::run(&rt, &cfg.camera, args.device.as_deref()),
     }
 }
 

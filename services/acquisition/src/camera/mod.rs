@@ -1,25 +1,27 @@
-//! The camera process (`acq-camera`): frames from the simulator's frame grabber topic
-//! (`sim/camera`) into `sensors/image`, zero-copy on the way out: each frame is copied once, from
-//! the grabber's shared-memory sample straight into a loaned `CameraFrame` sample, never through
-//! the stack or the heap.
+//! The camera process (`acq-camera`): frames into `sensors/image`, zero-copy on the way out (each
+//! frame is copied once, from its source's memory straight into a loaned `CameraFrame` sample,
+//! never through the stack or the heap). The source is `[camera] source` in acquisition.toml:
 //!
-//! The acquisition time is the grabber's (the header's `acquired_ns`, the simulated exposure), as
-//! a V4L2 buffer timestamp would be on the robot, so the loop latency counts the grab-to-publish
-//! hop too. No V4L2 source yet: the camera of the paper is analog behind a frame grabber, and the
-//! crates for V4L2 (`v4l`) need the system's videodev headers and were not brought in here.
+//! * [`sim`]: the simulator's frame grabber topic `sim/camera`;
+//! * [`capture`]: a V4L2 capture node (the robot's frame grabber, or the simulator's frames through
+//!   a loopback node): mmap streaming, 640x480 GREY or YUYV reduced to luma, the driver's
+//!   CLOCK_MONOTONIC buffer timestamp as the acquisition time, sequence gaps counted as dropped
+//!   frames, and a failing or vanished device reopened with backoff while the heartbeat goes on.
+//!
+//! [`format`] is the pure part (what is accepted, the luma copy, gaps, times); [`v4l2`] and
+//! [`sys`] the thin ioctl shell (why no V4L2 crate: see [`v4l2`]).
 
-use std::time::Duration;
+pub mod capture;
+pub mod format;
+pub mod sim;
+pub mod sys;
+pub mod v4l2;
 
-use shm_types::{CameraFrame, FRAME_HEIGHT, FRAME_WIDTH, ProcessState, topics};
-use stair_runtime::{Flow, Runtime, Stamp, Wake};
-use tracing::warn;
+use shm_types::{CameraFrame, FRAME_HEIGHT, FRAME_WIDTH};
+use stair_runtime::Runtime;
 
-/// Why a grabbed frame was not published.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-pub enum FrameRejection {
-    #[error("frame is {0}x{1}, not {FRAME_WIDTH}x{FRAME_HEIGHT}")]
-    Size(u32, u32),
-}
+use crate::config::{CameraParams, CameraSource};
+pub use format::FrameRejection;
 
 /// Check a grabbed frame before it is published.
 pub fn check(frame: &CameraFrame) -> Result<(), FrameRejection> {
@@ -29,37 +31,16 @@ pub fn check(frame: &CameraFrame) -> Result<(), FrameRejection> {
     Ok(())
 }
 
-/// Run until a termination signal; `deadline`: longest gap between frames before the process
-/// reports itself degraded.
-pub fn run(rt: &Runtime, deadline: Duration) -> anyhow::Result<()> {
-    let grabber = rt.subscriber(&topics::SIM_CAMERA, Some(deadline))?;
-    let publisher = rt.publisher(&topics::CAMERA)?;
-    rt.set_state(ProcessState::STARTING);
-    rt.run(&[&grabber], &[], |wake| {
-        match wake {
-            Wake::Data(_) => {
-                if let Some(frame) = grabber.receive_latest()? {
-                    if let Err(e) = check(&frame) {
-                        rt.telemetry().reject("frame_size");
-                        warn!("{e}");
-                        return Ok(Flow::Continue);
-                    }
-                    let mut out = publisher.loan()?;
-                    out.width = frame.width;
-                    out.height = frame.height;
-                    out.frame_number = frame.frame_number;
-                    out.exposure_us = frame.exposure_us;
-                    out.pixels.copy_from_slice(&frame.pixels);
-                    publisher.publish(out, Stamp::sensor(frame.header().acquired_ns))?;
-                    rt.set_state(ProcessState::ACTIVE);
-                }
-            }
-            Wake::Deadline(_) => rt.set_state(ProcessState::DEGRADED),
-            Wake::Timer(_) => {}
+/// Run the configured source until a termination signal; `device` overrides the configured
+/// V4L2 node.
+pub fn run(rt: &Runtime, params: &CameraParams, device: Option<&str>) -> anyhow::Result<()> {
+    match params.source {
+        CameraSource::Sim => sim::run(rt, params.frame_deadline()),
+        CameraSource::V4l2 => {
+            let settings = capture::Settings::from_params(params, device);
+            capture::run(rt, &settings)
         }
-        Ok(Flow::Continue)
-    })?;
-    Ok(())
+    }
 }
 
 #[cfg(test)]
