@@ -81,9 +81,10 @@ impl SerialLine {
         Ok(())
     }
 
-    /// Read what arrives within `timeout` (at least one byte, or 0 when nothing came).
+    /// Read what arrives within `timeout` of world time (at least one byte, or 0 when nothing came).
     pub fn read_some(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, SerialError> {
-        self.port.set_timeout(timeout.max(Duration::from_millis(1)))?;
+        let wait = stair_runtime::clock::real_duration(timeout);
+        self.port.set_timeout(wait.max(Duration::from_millis(1)))?;
         match self.port.read(buf) {
             Ok(n) => Ok(n),
             Err(e) if e.kind() == std::io::ErrorKind::TimedOut => Ok(0),

@@ -26,6 +26,8 @@ pub enum RuntimeError {
     Receive { topic: &'static str, reason: String },
     #[error("event loop: {0}")]
     WaitSet(String),
+    #[error("clock: {0}")]
+    Clock(#[from] crate::clock::TimeScaleError),
 }
 
 /// Formats an iceoryx2 error with its variant name, which is the most specific text iceoryx2 gives.

@@ -40,7 +40,8 @@ pub enum Exit {
 impl Runtime {
     /// Run until the handler stops, a termination signal arrives, or the handler fails.
     ///
-    /// `inputs` are waited on (with their deadlines), `timers` fire periodically. Each wake-up calls
+    /// `inputs` are waited on (with their deadlines), `timers` fire periodically, both in world time
+    /// (`clock`: slowed by the run's real-time factor, if any). Each wake-up calls
     /// `handler` once; the processing-time histograms measure from that wake-up to each publish.
     pub fn run(
         &self,
@@ -55,7 +56,7 @@ impl Runtime {
         let mut input_guards = Vec::with_capacity(inputs.len());
         for input in inputs {
             let guard = match input.deadline() {
-                Some(d) => waitset.attach_deadline(input.listener(), d),
+                Some(d) => waitset.attach_deadline(input.listener(), clock::real_duration(d)),
                 None => waitset.attach_notification(input.listener()),
             }
             .map_err(|e| ws_err(format!("attaching {}: {e:?}", input.topic())))?;
@@ -65,15 +66,15 @@ impl Runtime {
         for t in timers {
             timer_guards.push(
                 waitset
-                    .attach_interval(*t)
+                    .attach_interval(clock::real_duration(*t))
                     .map_err(|e| ws_err(format!("timer: {e:?}")))?,
             );
         }
         let heartbeat = waitset
-            .attach_interval(self.options.heartbeat_period)
+            .attach_interval(clock::real_duration(self.options.heartbeat_period))
             .map_err(|e| ws_err(format!("heartbeat timer: {e:?}")))?;
         let latency = waitset
-            .attach_interval(self.options.latency_period)
+            .attach_interval(clock::real_duration(self.options.latency_period))
             .map_err(|e| ws_err(format!("latency timer: {e:?}")))?;
 
         // Samples may already be queued (history, or sent before this process's listener existed and

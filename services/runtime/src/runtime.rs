@@ -93,6 +93,8 @@ impl Runtime {
         // iceoryx2 installs its SIGINT/SIGTERM capture lazily, on the first wait; install it now so a
         // signal that arrives before the event loop starts ends the process cleanly, not abruptly.
         let _ = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
+        // The run's time scale first: every stamp from here on is world time.
+        crate::clock::init()?;
         let realtime = realtime::apply(name, &options.cores, options.priority, options.lock_memory);
         let config = crate::iceoryx::iceoryx2_config(ipc)?;
         let node_err = |e: String| RuntimeError::Node {

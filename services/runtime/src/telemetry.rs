@@ -93,10 +93,17 @@ impl Telemetry {
         HistogramId(self.channels.len() - 1)
     }
 
-    /// Record one latency, ns (0 and values beyond the range are clamped, never dropped).
+    /// Record one interval of world time, ns (0 and values beyond the range are clamped, never
+    /// dropped). Hops, processing and the loop are the machine's costs and are kept in machine time
+    /// (the same at a real-time factor of 1); a period is the world's and stays world time.
     pub fn record(&mut self, id: HistogramId, ns: u64) {
-        let h = &mut self.channels[id.0].histogram;
-        h.saturating_record(ns.clamp(1, HISTOGRAM_MAX_NS));
+        let c = &mut self.channels[id.0];
+        let ns = if c.kind == LatencyKind::PERIOD {
+            ns
+        } else {
+            crate::clock::real_ns(ns)
+        };
+        c.histogram.saturating_record(ns.clamp(1, HISTOGRAM_MAX_NS));
     }
 
     pub fn histogram_of(&self, id: HistogramId) -> &Histogram<u64> {

@@ -215,7 +215,7 @@ impl Lms200Driver {
 
     fn use_rate(&mut self, baud: BaudRate) -> Result<(), LaserError> {
         self.line.set_baud(baud.bits_per_second())?;
-        std::thread::sleep(self.settings.baud_settle);
+        clock::sleep(self.settings.baud_settle);
         self.line.clear_input()?;
         let _ = self.parser.flush().count();
         Ok(())

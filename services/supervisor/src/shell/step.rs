@@ -384,7 +384,8 @@ impl Shell {
     }
 
     fn wait_for_all(&mut self, rt: &Runtime, ports: &Ports, timeout: std::time::Duration) -> bool {
-        let end = std::time::Instant::now() + timeout;
+        // World time, as every deadline of the set (a slowed run stops its set as slowly).
+        let end = clock::monotonic_ns() + timeout.as_nanos() as u64;
         loop {
             let now = clock::monotonic_ns();
             self.reap(now);
@@ -394,7 +395,7 @@ impl Shell {
             if self.core.watched().is_empty() {
                 return true;
             }
-            if std::time::Instant::now() >= end {
+            if clock::monotonic_ns() >= end {
                 return false;
             }
             std::thread::sleep(std::time::Duration::from_millis(5));

@@ -35,7 +35,7 @@ pub fn run_until_terminated(
     }
     let attach = |d: Duration| {
         waitset
-            .attach_interval(d)
+            .attach_interval(clock::real_duration(d))
             .map_err(|e| anyhow::anyhow!("timer: {e:?}"))
     };
     let tick_guard = attach(tick)?;

@@ -12,6 +12,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use stair_config::ConfigDir;
 use stair_config::ipc::PREFIX_ENV;
+use stair_runtime::clock;
 
 /// The controller algorithm a climb runs (controller.toml `algorithm`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
@@ -181,6 +182,7 @@ impl Launched {
             c.env(PREFIX_ENV, prefix)
                 .env("STAIR_CONFIG_DIR", config.root())
                 .env("STAIR_SIM", "1")
+                .envs(clock::child_env())
                 .stdin(Stdio::null());
         };
         let mut s = Command::new(executable("stairsim", "STAIR_SIMULATOR")?);
@@ -250,8 +252,10 @@ impl Launched {
     }
 
     /// Stop everything: the supervisor by SIGTERM (it stops the set in order), the simulator by
-    /// SIGTERM (it writes its files), each killed if it has not ended within `timeout`.
+    /// SIGTERM (it writes its files), each killed if it has not ended within `timeout` of world
+    /// time (a slowed run's supervisor stops its set as slowly).
     pub fn stop(&mut self, timeout: Duration) {
+        let timeout = clock::real_duration(timeout);
         for child in [&mut self.supervisor, &mut self.simulator] {
             terminate(child, timeout);
         }
@@ -290,6 +294,7 @@ pub fn restart_supervisor(config: &ConfigDir, prefix: &str, log_dir: &Path, n: u
         .env(PREFIX_ENV, prefix)
         .env("STAIR_CONFIG_DIR", config.root())
         .env("STAIR_SIM", "1")
+        .envs(clock::child_env())
         .stdin(Stdio::null())
         .stdout(out)
         .stderr(err)

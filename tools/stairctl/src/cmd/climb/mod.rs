@@ -25,6 +25,7 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use stair_config::ConfigDir;
 use stair_config::ipc::{IpcConfig, PREFIX_ENV};
+use stair_runtime::clock::TimeScale;
 use stair_runtime::{Flow, Runtime, clock};
 
 use self::launch::{ClimbAlgorithm, Launched, SimulatorArgs, stage_config};
@@ -70,6 +71,12 @@ pub struct Args {
     /// Configuration directory (default: $STAIR_CONFIG_DIR, else the nearest config/).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Run the world and the whole set slowed by this factor (0.01 to 1: world seconds per
+    /// second), for a machine too slow to keep real time, such as an emulated guest kernel.
+    /// Deadlines, timers, rates, baud-paced lines and CAN timeouts all scale with it; latencies
+    /// are still reported in machine time.
+    #[arg(long, default_value_t = 1.0)]
+    real_time_factor: f64,
 }
 
 /// How often the watch drains its subscribers and the chaos plan is looked at.
@@ -84,6 +91,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "climb drives the simulator only: pass --sim (on the robot, `stairctl up` runs the set)"
     );
     let started = Instant::now();
+    // The run's world clock, fixed before anything reads it; the children get it in their
+    // environment (launch), all from one epoch.
+    let scale = TimeScale::new(args.real_time_factor, clock::machine_monotonic_ns())
+        .map_err(|e| anyhow::anyhow!("--real-time-factor: {e}"))?;
+    anyhow::ensure!(
+        clock::configure(scale),
+        "the clock was read before the run's time scale was fixed"
+    );
     let source = ConfigDir::discover(args.config.as_deref())?;
     let run_dir = args.out.clone().unwrap_or_else(|| default_run_dir(args.seed));
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
@@ -126,7 +141,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let progress = progress_bar(args.json);
         let mut records: Vec<EventRecord> = Vec::new();
         let mut supervisors = 1u32;
-        let mut sim_ended_at: Option<Instant> = None;
+        let mut sim_ended_at: Option<u64> = None;
         let mut poll = || -> anyhow::Result<bool> {
             let seen = watch.poll()?;
             for r in records.iter_mut() {
@@ -190,10 +205,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     t.speed_m_s
                 ));
             }
+            let now = clock::monotonic_ns();
             if sim_ended_at.is_none() && set.simulator_exit().is_some() {
-                sim_ended_at = Some(Instant::now());
+                sim_ended_at = Some(now);
             }
-            Ok(sim_ended_at.is_some_and(|t| t.elapsed() >= FINAL_SNAPSHOTS))
+            Ok(sim_ended_at.is_some_and(|t| now - t >= FINAL_SNAPSHOTS.as_nanos() as u64))
         };
         let mut failure = None;
         rt.run(&[], &[POLL], |_| match poll() {
@@ -254,6 +270,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         chaos,
         prefix,
         wall_time_s: started.elapsed().as_secs_f64(),
+        real_time_factor: args.real_time_factor,
         simulator,
     };
     let json = serde_json::to_string_pretty(&summary)?;

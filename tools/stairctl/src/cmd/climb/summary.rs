@@ -91,6 +91,8 @@ pub struct Summary {
     /// The iceoryx2 namespace the run used.
     pub prefix: String,
     pub wall_time_s: f64,
+    /// World seconds per machine second (`--real-time-factor`; 1: real time).
+    pub real_time_factor: f64,
     /// The simulator's own metrics file, as written.
     pub simulator: serde_json::Value,
 }

@@ -15,9 +15,10 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serialport::{SerialPort, TTYPort};
+use stair_runtime::clock;
 
 use crate::devices::faults::{LineFaults, rate_mismatch};
 use crate::devices::{Chunk, SerialDevice};
@@ -122,16 +123,18 @@ fn lock<D>(line: &Mutex<Line<D>>) -> MutexGuard<'_, Line<D>> {
 }
 
 fn serve<D: SerialDevice>(mut master: TTYPort, slave: TTYPort, line: &Mutex<Line<D>>, stop: &AtomicBool) {
-    let start = Instant::now();
+    // World time (`stair_runtime::clock`): in a run slowed by a real-time factor the line is paced
+    // in the slowed world, so a telegram takes as long, in world time, as on the robot.
+    let start = clock::monotonic_ns();
     let mut pending: Vec<u8> = Vec::new();
     let mut pending_baud = 9600u32;
     let mut credit = 0.0f64;
-    let mut last = Instant::now();
+    let mut last = start;
     let mut buf = [0u8; 512];
     while !stop.load(Ordering::Relaxed) {
         std::thread::sleep(TICK);
-        let now = Instant::now();
-        let now_ns = now.duration_since(start).as_nanos() as u64;
+        let now = clock::monotonic_ns();
+        let now_ns = now - start;
         let host_baud = slave.baud_rate().unwrap_or(0);
         // Host -> device.
         let available = master.bytes_to_read().unwrap_or(0) as usize;
@@ -161,7 +164,7 @@ fn serve<D: SerialDevice>(mut master: TTYPort, slave: TTYPort, line: &Mutex<Line
                 pending = bytes;
                 pending_baud = baud;
             }
-            credit += now.duration_since(last).as_secs_f64() * f64::from(pending_baud) / 10.0;
+            credit += (now - last) as f64 * 1e-9 * f64::from(pending_baud) / 10.0;
             last = now;
             let n = (credit.floor() as usize).min(pending.len());
             if n == 0 {
