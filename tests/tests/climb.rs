@@ -55,21 +55,27 @@ impl Climb {
 }
 
 fn climb(tag: &str, seed: u64, chaos: Option<&str>) -> Climb {
+    climb_with(tag, seed, chaos, &[], Duration::from_secs(240))
+}
+
+/// A climb with `extra` arguments to `stairctl climb`, ending within `limit`.
+fn climb_with(tag: &str, seed: u64, chaos: Option<&str>, extra: &[&str], limit: Duration) -> Climb {
     let _one = ONE_CLIMB_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let mut ns = Namespace::new(tag);
     let dir = std::env::temp_dir().join(format!("stair-climb-{}", ns.prefix()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut cmd = ns.command(binary("stairctl"));
     cmd.args(["climb", "--sim", "--json", "--seed", &seed.to_string(), "--out"])
-        .arg(&dir);
+        .arg(&dir)
+        .args(extra);
     if let Some(plan) = chaos {
         cmd.arg("--chaos")
             .arg(config_dir().root().join("chaos").join(plan));
     }
     let i = ns.spawn(cmd);
     let (out, err, _code) = ns
-        .wait(i, Duration::from_secs(240))
-        .expect("the climb ends within 4 minutes");
+        .wait(i, limit)
+        .unwrap_or_else(|| panic!("the climb ends within {limit:?}"));
     let summary: Value = serde_json::from_str(&out)
         .unwrap_or_else(|e| panic!("summary.json on stdout ({e}): {out}\nstderr: {err}"));
     let leftovers = ns.shm_files();
@@ -337,4 +343,87 @@ fn truth_at(path: &Path, t_s: f64) -> f64 {
         .find(|row| row[t] >= t_s)
         .map(|row| row[h])
         .expect("a row at or after the instant")
+}
+
+/// `--real-time-factor`: the world and the whole set slowed ten times climb as in real time. Every
+/// deadline, timer, rate, baud-paced line and CAN timeout is world time, so the Table 1 metrics and
+/// the control period (in world time) agree; only the machine's own costs, the latencies, do not
+/// scale. Between two real-time climbs of one seed these metrics vary by about as much as the
+/// bounds below (V_eff 50.6-50.8 cm/s, theta_RMS 0.84-0.90 deg).
+#[test]
+fn a_climb_slowed_ten_times_scores_as_one_in_real_time() {
+    let real = climb("rtf1", 1, None);
+    let slow = climb_with(
+        "rtf01",
+        1,
+        None,
+        &["--real-time-factor", "0.1", "--no-record"],
+        Duration::from_secs(900),
+    );
+    for c in [&real, &slow] {
+        assert_eq!(c.outcome(), "completed", "{}", c.summary);
+        for (service, n) in c.field("restarts").as_object().expect("restarts") {
+            assert_eq!(n.as_u64(), Some(0), "{service} restarted: {}", c.summary);
+        }
+        let period = c.field("control_period")["median_ms"].as_f64().expect("period");
+        assert!(
+            (period - 35.0).abs() < 1.0,
+            "control period {period} ms of world time"
+        );
+        assert!(
+            c.leftovers.is_empty(),
+            "shared memory left behind: {:?}",
+            c.leftovers
+        );
+    }
+    assert_eq!(slow.f("real_time_factor"), 0.1);
+    assert!(
+        slow.f("wall_time_s") > 5.0 * real.f("wall_time_s"),
+        "the slowed run took {} s against {} s",
+        slow.f("wall_time_s"),
+        real.f("wall_time_s")
+    );
+    let rel = |k: &str| (slow.f(k) - real.f(k)).abs() / real.f(k);
+    assert!(
+        rel("v_eff_cm_s") < 0.05,
+        "V_eff {} vs {}",
+        slow.f("v_eff_cm_s"),
+        real.f("v_eff_cm_s")
+    );
+    assert!(
+        rel("ascent_time_s") < 0.05,
+        "ascent {} vs {}",
+        slow.f("ascent_time_s"),
+        real.f("ascent_time_s")
+    );
+    let abs = |k: &str| (slow.f(k) - real.f(k)).abs();
+    assert!(
+        abs("theta_rms_deg") < 0.4,
+        "theta_RMS {} vs {}",
+        slow.f("theta_rms_deg"),
+        real.f("theta_rms_deg")
+    );
+    assert!(
+        abs("ln_dl_dr_rms") < 0.1,
+        "ln(dL/dR) RMS {} vs {}",
+        slow.f("ln_dl_dr_rms"),
+        real.f("ln_dl_dr_rms")
+    );
+    eprintln!(
+        "figure: real-time factor 1 vs 0.1, seed 1: V_eff {:.2} / {:.2} cm/s, theta_RMS {:.3} / {:.3} deg, \
+         ln RMS {:.3} / {:.3}, ascent {:.2} / {:.2} s, wall {:.0} / {:.0} s",
+        real.f("v_eff_cm_s"),
+        slow.f("v_eff_cm_s"),
+        real.f("theta_rms_deg"),
+        slow.f("theta_rms_deg"),
+        real.f("ln_dl_dr_rms"),
+        slow.f("ln_dl_dr_rms"),
+        real.f("ascent_time_s"),
+        slow.f("ascent_time_s"),
+        real.f("wall_time_s"),
+        slow.f("wall_time_s")
+    );
+    for c in [real, slow] {
+        let _ = std::fs::remove_dir_all(&c.dir);
+    }
 }
