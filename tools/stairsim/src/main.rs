@@ -1,5 +1,5 @@
 //! `stairsim [--config DIR] [--scenario PATH] [--seed S] [--max-time-s T] [--metrics FILE]
-//! [--truth-csv FILE] [--core N] [--priority P]`: the simulated robot and staircase in real time, for the production process
+//! [--truth-csv FILE] [--core N] [--priority P] [--camera-output DEV]`: the simulated robot and staircase in real time, for the production process
 //! set (see `stairsim::realtime`).
 //!
 //! Exit code: 0 the robot reached the top, 1 any other outcome (failed, timed out, interrupted),
@@ -48,6 +48,11 @@ struct Args {
     /// belongs above the set's priorities.
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
     priority: Option<u8>,
+    /// Write the camera frames (640x480 GREY) to a V4L2 node instead of the sim/camera topic:
+    /// the capture node acq-camera reads (the output node looping into it is found: the same
+    /// node for v4l2loopback, the instance's output node for vivid) or an output node.
+    #[arg(long)]
+    camera_output: Option<PathBuf>,
 }
 
 fn run(args: &Args) -> anyhow::Result<Outcome> {
@@ -73,6 +78,7 @@ fn run(args: &Args) -> anyhow::Result<Outcome> {
     let opts = RealtimeOptions {
         seed: args.seed,
         max_time_s,
+        camera_output: args.camera_output.clone(),
     };
     let result = realtime::run(&rt, &robot, &scenario, &opts)?;
     if let Some(path) = &args.metrics {

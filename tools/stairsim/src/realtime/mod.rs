@@ -13,7 +13,8 @@
 //!   enabled, has lost the master's heartbeat or was never started commands zero: the robot stops
 //!   the way the real one would.
 //! * Camera frames go to `topics::SIM_CAMERA` (the frame grabber `acq-camera` reads), rendered only
-//!   while someone subscribes, stamped with the exposure instant.
+//!   while someone subscribes, stamped with the exposure instant; or, with `--camera-output`, to a
+//!   V4L2 output node ([`camera_sink`]) that loops into the capture node `acq-camera` reads.
 //! * Ground truth goes to `topics::SIM_TRUTH` at the scenario's truth period.
 //! * Faults arrive on `topics::SIM_FAULT` ([`faults`]).
 //!
@@ -37,6 +38,7 @@
 //! The serial lines' delays are not modelled in the physics here (`set_serial_line_delays(false)`):
 //! the paced ptys take that time themselves.
 
+pub mod camera_sink;
 pub mod faults;
 pub mod outputs;
 pub mod shell;

@@ -1,7 +1,7 @@
 //! The I/O shell of the realtime simulator: the ptys, the iceoryx2 topics and the one event loop
 //! that drives the [`World`].
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -10,6 +10,7 @@ use stair_config::robot::RobotModel;
 use stair_runtime::{Exit, Flow, Runtime, Stamp, Wake, clock};
 use tracing::{info, warn};
 
+use super::camera_sink::{self, V4l2Sink};
 use super::faults::{FaultState, FaultTable};
 use super::outputs::{MetricsFile, RealtimeStats};
 use super::wiring::{laser_input, set_line_faults, tilt_input};
@@ -39,6 +40,9 @@ pub struct RealtimeOptions {
     pub seed: u64,
     /// The whole run's bound, simulated seconds from the simulator's start (startup included).
     pub max_time_s: f64,
+    /// Write the camera frames to this V4L2 node (`camera_sink`) instead of `topics::SIM_CAMERA`:
+    /// a capture node (the output node looping into it is found) or an output node.
+    pub camera_output: Option<PathBuf>,
 }
 
 /// What a realtime run produced.
@@ -102,6 +106,17 @@ pub fn run(
     let devices_tx = rt.publisher(&topics::SIM_DEVICES)?;
     let truth_tx = rt.publisher(&topics::SIM_TRUTH)?;
     let camera_tx = rt.publisher(&topics::SIM_CAMERA)?;
+    let mut camera_sink = match &opts.camera_output {
+        Some(node) => {
+            let output = camera_sink::loop_output_for(node)
+                .with_context(|| format!("camera output {}", node.display()))?;
+            let sink =
+                V4l2Sink::open(&output).with_context(|| format!("camera output {}", output.display()))?;
+            info!(capture = %node.display(), output = %output.display(), "camera frames to V4L2");
+            Some(sink)
+        }
+        None => None,
+    };
     let can_tx = rt.publisher(&topics::CAN_BUS)?;
     let can_rx = rt.subscriber(&topics::CAN_BUS, None)?;
     let fault_rx = rt.subscriber(&topics::SIM_FAULT, None)?;
@@ -154,7 +169,8 @@ pub fn run(
             Wake::Timer(1) => devices_tx.send(Stamp::sensor(now), &devices)?,
             Wake::Timer(_) => {
                 faults_changed |= faults.expire(now);
-                let wants_frames = !fault_state.camera_dropout && camera_tx.connected_subscribers() > 0;
+                let wants_frames = !fault_state.camera_dropout
+                    && (camera_sink.is_some() || camera_tx.connected_subscribers() > 0);
                 world.advance(now, wants_frames, &mut out);
                 let truth = world.simulator().truth();
                 if let Some(s) = out.tilt.take() {
@@ -164,7 +180,13 @@ pub fn run(
                     laser.line().device.set_input(laser_input(&s));
                 }
                 for (at, frame) in out.frames.drain(..) {
-                    if !fault_state.camera_dropout {
+                    if let Some(sink) = camera_sink.as_mut() {
+                        if !fault_state.camera_dropout {
+                            sink.write(&frame.pixels)
+                                .with_context(|| format!("camera output {}", sink.path().display()))?;
+                            frames_published += 1;
+                        }
+                    } else if !fault_state.camera_dropout {
                         let mut loan = camera_tx.loan()?;
                         loan.width = frame.width;
                         loan.height = frame.height;
@@ -205,6 +227,10 @@ pub fn run(
         world.end(Outcome::Interrupted);
     }
     rt.set_state(ProcessState::STOPPING);
+    if let Some(sink) = &camera_sink {
+        info!(output = %sink.path().display(), written = sink.stats.written, busy = sink.stats.busy,
+            failed = sink.stats.failed, "camera frames to V4L2");
+    }
     let stats = RealtimeStats {
         loop_stats: world.stats,
         faults_applied: faults.applied,
