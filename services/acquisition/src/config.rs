@@ -56,6 +56,11 @@ pub struct CanParams {
     pub backend: CanBackend,
     pub interface: String,
     pub socketcan_poll_ms: u64,
+    /// First delay before reopening a socketcan interface that is missing or vanished; doubled
+    /// after each failed attempt up to `reopen_backoff_max_ms`, so a missing interface is
+    /// retried quickly at first without a busy loop of failing opens later.
+    pub reopen_backoff_min_ms: u64,
+    pub reopen_backoff_max_ms: u64,
     pub master_node_id: u8,
     pub master_heartbeat_ms: u64,
     pub drive_heartbeat_ms: u16,
@@ -154,6 +159,13 @@ impl Validate for CanParams {
             "a network interface name of 1 to 15 bytes",
         );
         v.range_int("socketcan_poll_ms", self.socketcan_poll_ms, 1, 20);
+        v.range_int("reopen_backoff_min_ms", self.reopen_backoff_min_ms, 10, 10_000);
+        v.range_int("reopen_backoff_max_ms", self.reopen_backoff_max_ms, 10, 60_000);
+        v.ensure(
+            "reopen_backoff_max_ms",
+            self.reopen_backoff_max_ms >= self.reopen_backoff_min_ms,
+            "must not be shorter than reopen_backoff_min_ms",
+        );
         v.range_int("master_node_id", self.master_node_id, 1, 127);
         v.range_int("master_heartbeat_ms", self.master_heartbeat_ms, 5, 1_000);
         v.range_int("drive_heartbeat_ms", self.drive_heartbeat_ms, 5, 1_000);

@@ -64,9 +64,15 @@ fn main() -> anyhow::Result<()> {
     let rt = Runtime::from_config(&name, &dir)?;
     match args.bus {
         Bus::Can => {
+            let filter = acquisition::can::process::receive_filter(&cfg, &robot)?;
             let bus: Box<dyn CanBus> = match cfg.can.backend {
-                CanBackend::Iceoryx => Box::new(IceoryxBus::open(&rt)?),
-                CanBackend::Socketcan => Box::new(SocketCanBus::open(&cfg.can.interface)?),
+                CanBackend::Iceoryx => Box::new(IceoryxBus::open(&rt, filter)?),
+                // A missing interface is not an exit: an error line, then retries with backoff.
+                CanBackend::Socketcan => Box::new(SocketCanBus::new(
+                    &cfg.can.interface,
+                    filter,
+                    acquisition::can::process::reopen_backoff(&cfg.can),
+                )),
             };
             acquisition::can::process::run(&rt, bus.as_ref(), &cfg, &robot)
         }

@@ -1,12 +1,16 @@
-//! The one small CAN bus trait and its two backends.
+//! The one small CAN bus trait and its two backends: the simulator's iceoryx2 bus here, the
+//! kernel's socketcan in [`super::socket`].
 //!
 //! Everything above the bus (the CANopen master, the gyro decoding, the gate) sees only
 //! [`CanBus`] and `stair_protocols` frames, so it runs the same on the robot's kernel CAN and on the
 //! simulator's bus, and is tested here on a machine whose kernel has no CAN.
 
 use shm_types::{Header, SourceId, topics};
-use stair_protocols::can::CanFrame;
+use stair_protocols::can::{CanFrame, KernelErrorFrame};
 use stair_runtime::{Input, Publisher, Runtime, Stamp, Subscriber, clock};
+
+use super::filters::ReceiveFilter;
+use super::link::LinkCounts;
 
 /// Why a bus operation failed.
 #[derive(Debug, thiserror::Error)]
@@ -19,14 +23,43 @@ pub enum BusError {
     BadFrame(u16),
 }
 
-/// A CAN bus as the acquisition process uses it: send a frame, take received ones.
+/// What the bus delivered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Received {
+    /// A classic data frame that passed the receive filter, with its receive time
+    /// (CLOCK_MONOTONIC ns; on socketcan the kernel's).
+    Frame(CanFrame, u64),
+    /// The controller's error report (socketcan with `CAN_RAW_ERR_FILTER`).
+    Error(KernelErrorFrame),
+    /// Something that is not a classic 11-bit data frame (extended id, remote request, a length
+    /// the kernel should never deliver): counted, never decoded.
+    Foreign,
+}
+
+/// A CAN bus as the acquisition process uses it: send a frame, take received ones, keep the
+/// link alive.
+///
+/// A downed or vanished link is not an error of these calls: sends are dropped and nothing is
+/// received while it lasts, [`CanBus::link_up`] says so, and [`CanBus::maintain`] brings it back,
+/// so the process keeps its heartbeat and its gate running through it.
 pub trait CanBus {
+    /// Send a frame (dropped while the link is down). `Err` only for a frame no bus can carry.
     fn send(&self, frame: &CanFrame) -> Result<(), BusError>;
-    /// The next frame received (not sent by this node), with its receive time (CLOCK_MONOTONIC ns).
-    fn receive(&self) -> Result<Option<(CanFrame, u64)>, BusError>;
+    /// The next thing received, not sent by this node.
+    fn receive(&self) -> Result<Option<Received>, BusError>;
     /// What the event loop can sleep on until frames arrive; `None` for backends that must be
     /// polled on a timer.
     fn input(&self) -> Option<&dyn Input>;
+    /// Called every CAN cycle: reopen a closed socket when its backoff allows.
+    fn maintain(&self, _now_ns: u64) {}
+    /// The link carries frames (the newest I/O succeeded).
+    fn link_up(&self) -> bool {
+        true
+    }
+    /// Cumulative link events, for the heartbeat.
+    fn link_counts(&self) -> LinkCounts {
+        LinkCounts::default()
+    }
 }
 
 /// The bus message of a protocol frame.
@@ -48,11 +81,13 @@ pub fn from_message(m: &shm_types::CanFrame) -> CanFrame {
     }
 }
 
-/// The simulator's bus: every node publishes on and reads `topics::CAN_BUS`.
+/// The simulator's bus: every node publishes on and reads `topics::CAN_BUS`. The receive filter
+/// is applied here as the kernel applies it to a socket, so both backends deliver the same frames.
 pub struct IceoryxBus {
     tx: Publisher<shm_types::CanFrame>,
     rx: Subscriber<shm_types::CanFrame>,
     own: SourceId,
+    filter: ReceiveFilter,
 }
 
 impl core::fmt::Debug for IceoryxBus {
@@ -62,11 +97,12 @@ impl core::fmt::Debug for IceoryxBus {
 }
 
 impl IceoryxBus {
-    pub fn open(rt: &Runtime) -> Result<Self, BusError> {
+    pub fn open(rt: &Runtime, filter: ReceiveFilter) -> Result<Self, BusError> {
         Ok(Self {
             tx: rt.publisher(&topics::CAN_BUS)?,
             rx: rt.subscriber(&topics::CAN_BUS, None)?,
             own: SourceId::of(rt.name()),
+            filter,
         })
     }
 
@@ -82,10 +118,10 @@ impl CanBus for IceoryxBus {
         Ok(self.tx.send(Stamp::sensor(now), &to_message(frame))?)
     }
 
-    fn receive(&self) -> Result<Option<(CanFrame, u64)>, BusError> {
+    fn receive(&self) -> Result<Option<Received>, BusError> {
         while let Some(s) = self.rx.receive()? {
-            if !self.is_own(s.header()) {
-                return Ok(Some((from_message(&s), s.received_ns())));
+            if !self.is_own(s.header()) && self.filter.accepts(s.id) {
+                return Ok(Some(Received::Frame(from_message(&s), s.received_ns())));
             }
         }
         Ok(None)
@@ -93,54 +129,6 @@ impl CanBus for IceoryxBus {
 
     fn input(&self) -> Option<&dyn Input> {
         Some(&self.rx)
-    }
-}
-
-/// A kernel CAN interface (the robot). Non-blocking: the process drains it on a timer, because a
-/// socket cannot join the runtime's WaitSet.
-#[derive(Debug)]
-pub struct SocketCanBus {
-    socket: socketcan::CanSocket,
-}
-
-impl SocketCanBus {
-    pub fn open(interface: &str) -> Result<Self, BusError> {
-        use socketcan::Socket;
-        let socket = socketcan::CanSocket::open(interface)?;
-        socket.set_nonblocking(true)?;
-        Ok(Self { socket })
-    }
-}
-
-impl CanBus for SocketCanBus {
-    fn send(&self, frame: &CanFrame) -> Result<(), BusError> {
-        use socketcan::{EmbeddedFrame, Socket, StandardId};
-        let data = frame.payload().map_err(|_| BusError::BadFrame(frame.id))?;
-        let id = StandardId::new(frame.id).ok_or(BusError::BadFrame(frame.id))?;
-        let f = socketcan::CanFrame::new(id, data).ok_or(BusError::BadFrame(frame.id))?;
-        Ok(self.socket.write_frame(&f)?)
-    }
-
-    fn receive(&self) -> Result<Option<(CanFrame, u64)>, BusError> {
-        use socketcan::{EmbeddedFrame, Frame, Socket};
-        loop {
-            match self.socket.read_frame() {
-                Ok(socketcan::CanFrame::Data(d)) if !d.is_extended() => {
-                    let Ok(f) = CanFrame::new(d.raw_id() as u16, d.data()) else {
-                        continue;
-                    };
-                    return Ok(Some((f, clock::monotonic_ns())));
-                }
-                // Extended ids, remote and error frames are not part of this robot's protocol.
-                Ok(_) => continue,
-                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return Ok(None),
-                Err(e) => return Err(e.into()),
-            }
-        }
-    }
-
-    fn input(&self) -> Option<&dyn Input> {
-        None
     }
 }
 
@@ -154,11 +142,5 @@ mod tests {
         let m = to_message(&f);
         assert_eq!((m.id, m.len, m.data), (0x190, 8, [1, 2, 3, 4, 5, 6, 7, 8]));
         assert_eq!(from_message(&m), f);
-    }
-
-    #[test]
-    fn opening_a_missing_interface_is_an_error_not_a_panic() {
-        // This machine has no kernel CAN: the open fails with a reason.
-        assert!(SocketCanBus::open("can-none").is_err());
     }
 }

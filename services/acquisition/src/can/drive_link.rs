@@ -114,6 +114,18 @@ impl DriveLink {
         }
     }
 
+    /// The frames the master takes from drive `node`: its heartbeat, SDO answers, TPDO1 and
+    /// emergencies. The one list both [`DriveLink::on_frame`] and the kernel's receive filters
+    /// (`can::filters`) are built from, so a socket never drops a frame the master needs.
+    pub fn consumed(node: u8) -> [CobFunction; 4] {
+        [
+            CobFunction::Heartbeat(node),
+            CobFunction::SdoResponse(node),
+            CobFunction::Tpdo(1, node),
+            CobFunction::Emergency(node),
+        ]
+    }
+
     pub fn node(&self) -> u8 {
         self.node
     }
@@ -148,15 +160,7 @@ impl DriveLink {
 
     /// Take a frame off the bus; `true` if it was from this drive.
     pub fn on_frame(&mut self, frame: &CanFrame, now_ns: u64) -> bool {
-        let from_us = match CobFunction::of(frame.id) {
-            Some(
-                CobFunction::Heartbeat(n)
-                | CobFunction::SdoResponse(n)
-                | CobFunction::Tpdo(1, n)
-                | CobFunction::Emergency(n),
-            ) => n == self.node,
-            _ => false,
-        };
+        let from_us = CobFunction::of(frame.id).is_some_and(|f| Self::consumed(self.node).contains(&f));
         if !from_us {
             return false;
         }

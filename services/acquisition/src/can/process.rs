@@ -13,9 +13,11 @@ use stair_protocols::can::CanFrame;
 use stair_runtime::{Flow, HistogramId, Input, Publisher, Runtime, Stamp, Wake, clock};
 use tracing::{info, warn};
 
-use super::bus::CanBus;
+use super::bus::{CanBus, Received};
 use super::drive_link::LinkParams;
+use super::filters::ReceiveFilter;
 use super::gyro::GyroDecoder;
+use super::link::Backoff;
 use super::master::{CanMaster, MasterParams, Track};
 use crate::config::{AcquisitionConfig, CanParams};
 use crate::gate::{
@@ -23,6 +25,10 @@ use crate::gate::{
 };
 
 const MS: u64 = 1_000_000;
+/// Frames taken off the bus per wake-up at most, so frames that pass the filter faster than they
+/// can be handled (a flood on one of the robot's own ids) cannot keep the CAN cycle from running;
+/// the rest wait in the socket's queue for the next poll.
+const MAX_FRAMES_PER_DRAIN: usize = 256;
 
 /// The master's parameters from the two configuration files.
 pub fn master_params(can: &CanParams, robot: &RobotModel) -> MasterParams {
@@ -38,6 +44,25 @@ pub fn master_params(can: &CanParams, robot: &RobotModel) -> MasterParams {
         master_heartbeat_ns: can.master_heartbeat_ms * MS,
         nodes: [robot.drives.left_node_id, robot.drives.right_node_id],
         counts_per_m_s: robot.drive_counts_per_m_s(),
+    }
+}
+
+/// The ids the CAN owner consumes (the drives' of the master, the gyro board's), for the bus's
+/// receive filter.
+pub fn receive_filter(cfg: &AcquisitionConfig, robot: &RobotModel) -> anyhow::Result<ReceiveFilter> {
+    let g = &robot.sensors.gyro;
+    let format = stair_protocols::can::GyroFrameFormat::new(g.can_node_id, g.resolution_deg_s)?;
+    Ok(ReceiveFilter::for_can_owner(
+        &master_params(&cfg.can, robot),
+        format.cob_id(),
+    ))
+}
+
+/// The socketcan reopen backoff of `[can]`.
+pub fn reopen_backoff(can: &CanParams) -> Backoff {
+    Backoff {
+        min_ns: can.reopen_backoff_min_ms * MS,
+        max_ns: can.reopen_backoff_max_ms * MS,
     }
 }
 
@@ -57,6 +82,10 @@ struct Mirrored {
     silent: u64,
     faults: u64,
     sdo_timeouts: u64,
+    drive_bad_frames: u64,
+    link_downs: u64,
+    link_down_ms: u64,
+    tx_dropped: u64,
 }
 
 /// The state of the CAN process between wake-ups.
@@ -76,6 +105,10 @@ struct CanProcess<'a> {
     out: Vec<CanFrame>,
     mirrored: Mirrored,
     ever_ready: bool,
+    /// When the link came back after being down, until the drives are ready again (for the
+    /// recovery time in the log).
+    link_back_ns: Option<u64>,
+    link_was_up: bool,
 }
 
 /// Run the CAN process on `bus` until a termination signal.
@@ -110,6 +143,8 @@ pub fn run(
         out: Vec::new(),
         mirrored: Mirrored::default(),
         ever_ready: false,
+        link_back_ns: None,
+        link_was_up: bus.link_up(),
     };
     rt.set_state(ProcessState::STARTING);
     let mut inputs: Vec<&dyn Input> = Vec::new();
@@ -172,17 +207,51 @@ pub fn run(
 
 impl CanProcess<'_> {
     fn drain_bus(&mut self) -> anyhow::Result<()> {
-        while let Some((frame, rx_ns)) = self.bus.receive()? {
+        for _ in 0..MAX_FRAMES_PER_DRAIN {
+            let Some(received) = self.bus.receive()? else {
+                break;
+            };
+            let (frame, rx_ns) = match received {
+                Received::Frame(f, at) => (f, at),
+                Received::Error(e) => {
+                    let mut t = self.rt.telemetry();
+                    for name in e.counters() {
+                        t.count(name, 1);
+                    }
+                    drop(t);
+                    if e.is_bus_off() {
+                        warn!(
+                            process = self.rt.name(),
+                            "CAN controller bus-off ({})",
+                            e.describe()
+                        );
+                    } else {
+                        tracing::debug!(process = self.rt.name(), "CAN error frame: {}", e.describe());
+                    }
+                    continue;
+                }
+                Received::Foreign => {
+                    self.rt.telemetry().reject("can_unknown_id");
+                    continue;
+                }
+            };
             if self.master.on_frame(&frame, rx_ns) {
                 continue;
             }
             match self.gyro.decode(&frame) {
                 Some(Ok(sample)) => self.gyro_pub.send(Stamp::sensor(rx_ns), &sample)?,
                 Some(Err(_)) => self.rt.telemetry().reject("gyro_bad_frame"),
-                None => {}
+                // Passed the filter but is no frame of ours (the filter and the decoders
+                // disagree, or the simulator's bus delivered it): counted, never published.
+                None => self.rt.telemetry().reject("can_unknown_id"),
             }
         }
         Ok(())
+    }
+
+    /// Both drives enabled and the link carrying frames: the only state the gate may forward in.
+    fn drives_ready(&self) -> bool {
+        self.master.drives_ready() && self.bus.link_up()
     }
 
     fn flush(&mut self) -> anyhow::Result<()> {
@@ -198,7 +267,7 @@ impl CanProcess<'_> {
             now_ns: now,
             command: self.command.map(|c| c.seen),
             permit: self.permit,
-            drives_ready: self.master.drives_ready(),
+            drives_ready: self.drives_ready(),
         };
         let decision = decide(&self.limits, &input);
         let speeds = self.limiter.apply(decision.speeds(), now);
@@ -233,15 +302,28 @@ impl CanProcess<'_> {
 
     /// Every CAN cycle: master heartbeat and SDO steps, RPDO refresh, feedback, counters, state.
     fn cycle(&mut self, now: u64) -> anyhow::Result<()> {
+        self.bus.maintain(now);
         if self.bus.input().is_none() {
             self.drain_bus()?;
         }
         self.master.poll(now, &mut self.out);
         self.flush()?;
         self.actuate(now)?;
-        let ready = self.master.drives_ready();
+        let link_up = self.bus.link_up();
+        if link_up && !self.link_was_up && self.ever_ready {
+            self.link_back_ns = Some(now);
+        }
+        self.link_was_up = link_up;
+        let ready = self.drives_ready();
         if ready && !self.ever_ready {
             info!(process = self.rt.name(), "both drives enabled");
+        }
+        if ready && let Some(back) = self.link_back_ns.take() {
+            info!(
+                process = self.rt.name(),
+                "both drives enabled again {} ms after the CAN link came back",
+                now.saturating_sub(back) / MS
+            );
         }
         self.ever_ready |= ready;
         self.rt.set_state(if ready {
@@ -284,6 +366,7 @@ impl CanProcess<'_> {
 
     fn mirror_counters(&mut self) {
         let c = self.master.counters();
+        let link = self.bus.link_counts();
         let mut t = self.rt.telemetry();
         let m = &mut self.mirrored;
         for (name, value, last) in [
@@ -291,6 +374,9 @@ impl CanProcess<'_> {
             ("drive_silent", c.silent, &mut m.silent),
             ("drive_faults", c.faults, &mut m.faults),
             ("sdo_timeouts", c.sdo_timeouts, &mut m.sdo_timeouts),
+            ("can_link_down", link.downs, &mut m.link_downs),
+            ("can_link_down_ms", link.down_ns / MS, &mut m.link_down_ms),
+            ("can_tx_dropped", link.tx_dropped, &mut m.tx_dropped),
         ] {
             if value > *last {
                 if name == "drive_silent" {
@@ -299,6 +385,13 @@ impl CanProcess<'_> {
                 t.count(name, value - *last);
                 *last = value;
             }
+        }
+        // Frames of a drive's ids that did not decode are rejected inputs, like the gyro's.
+        if c.bad_frames > m.drive_bad_frames {
+            for _ in m.drive_bad_frames..c.bad_frames {
+                t.reject("drive_bad_frame");
+            }
+            m.drive_bad_frames = c.bad_frames;
         }
     }
 }
