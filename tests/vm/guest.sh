@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Runs inside the guest (tests/vm/run.sh boots it): brings up vcan0, vivid and a v4l2loopback node,
+# runs the kernel-interface test binaries against them, then a whole climb over vcan0 with the
+# camera through the loopback node. Writes every result into OUT (shared with the host).
+#   guest.sh OUT REAL_TIME_FACTOR CLIMB(0|1) TEST_EXECUTABLE...
+set -uo pipefail
+out="$1"; rtf="$2"; climb="$3"; shift 3
+root="$(cd "$(dirname "$0")/../.." && pwd)"
+cd "$root"
+status=0
+echo 1 > "$out/guest_status"
+
+modprobe vcan && ip link add dev vcan0 type vcan && ip link set vcan0 up || status=1
+# vivid first: its capture node is /dev/video0 (GREY and YUYV at 640x480), its output /dev/video1.
+modprobe vivid n_devs=1 node_types=0x101 || status=1
+modprobe v4l2loopback devices=1 video_nr=10 exclusive_caps=0 card_label=stairsim || status=1
+v4l2-ctl --list-devices || true
+ip -d link show vcan0 || true
+((status == 0)) || { echo "guest: device set-up failed"; exit 1; }
+
+export STAIR_TEST_CAN_IF=vcan0 STAIR_TEST_V4L2_CAPTURE=/dev/video0 STAIR_TEST_V4L2_LOOP=/dev/video10
+export STAIR_IPC_PREFIX="vm$$_"
+export STAIR_TEST_SLOWDOWN=16
+
+/usr/bin/time -f "%e" -o "$out/guest_eval_s" target/release/stairctl eval --runs 1 --json > /dev/null || status=1
+
+for exe in "$@"; do
+    name="$(basename "$exe" | sed 's/-[0-9a-f]*$//')"
+    echo "guest: $name"
+    if ! "$exe" --test-threads 1 --nocapture > "$out/$name.test.log" 2>&1; then
+        echo "guest: $name FAILED"; tail -n 30 "$out/$name.test.log"; status=1
+    fi
+    grep -E "test result" "$out/$name.test.log" || true
+done
+
+if ((climb)); then
+    echo "guest: climb over vcan0 and /dev/video10 at real-time factor $rtf"
+    if ! target/release/stairctl climb --sim --seed 1 --can vcan0 --camera /dev/video10 \
+        --real-time-factor "$rtf" --out "$out/climb" --no-record --json > "$out/climb.json" 2> "$out/climb.err"; then
+        echo "guest: climb FAILED"; tail -n 20 "$out/climb.err"; status=1
+    fi
+    python3 - "$out/climb.json" <<'PY' || true
+import json, sys
+d = json.load(open(sys.argv[1]))
+keys = ["outcome", "v_eff_cm_s", "theta_rms_deg", "ln_dl_dr_rms", "ascent_time_s", "wall_time_s", "real_time_factor"]
+print("guest climb:", {k: d.get(k) for k in keys})
+print("guest climb loop latency:", d.get("latency", {}).get("loop"))
+PY
+fi
+rm -f /dev/shm/"${STAIR_IPC_PREFIX}"* 2>/dev/null || true
+echo "$status" > "$out/guest_status"
+exit "$status"
