@@ -1,10 +1,14 @@
 //! `stairctl probe lms200|tcm2 --device PATH [--baud B] [--count N] [--json]`: open a serial
 //! device, bring it up exactly as the acquisition driver does, print N decoded samples (the laser:
-//! every range in mm) and the driver's counters.
+//! every range in mm) and the driver's counters. `stairctl probe camera --device /dev/videoN`: a
+//! V4L2 capture node brought up as `acq-camera` does, with its format, rate, jitter and drops
+//! ([`camera`]).
 //!
 //! It runs the production driver (`acquisition::laser`, `acquisition::tilt`), so it answers "does
 //! the driver work with this device" for a real scanner, the simulator's pty devices, or any
 //! program speaking the protocol on a pty.
+
+mod camera;
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -22,6 +26,8 @@ use stair_protocols::lms200::{BaudRate, Scan};
 pub enum Kind {
     Lms200,
     Tcm2,
+    /// A V4L2 capture node (`--device /dev/videoN`; `--count` frames, say 100 for the jitter).
+    Camera,
 }
 
 #[derive(Debug, clap::Args)]
@@ -49,6 +55,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     match args.kind {
         Kind::Lms200 => probe_lms200(&args, &robot, &cfg),
         Kind::Tcm2 => probe_tcm2(&args, &robot, &cfg),
+        Kind::Camera => camera::probe(&args.device, args.count, args.json, &cfg),
     }
 }
 

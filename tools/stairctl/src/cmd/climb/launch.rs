@@ -158,6 +158,8 @@ pub struct SimulatorArgs {
     pub seed: u64,
     pub scenario: Option<PathBuf>,
     pub max_time_s: Option<f64>,
+    /// `stairsim --camera-output`: the V4L2 capture node whose looping output gets the frames.
+    pub camera_output: Option<PathBuf>,
 }
 
 impl Launched {
@@ -204,6 +206,9 @@ impl Launched {
         }
         if let Some(t) = sim.max_time_s {
             s.arg("--max-time-s").arg(t.to_string());
+        }
+        if let Some(node) = &sim.camera_output {
+            s.arg("--camera-output").arg(node);
         }
         let simulator = s.spawn().context("starting the simulator")?;
         let mut v = Command::new(executable("supervisor", "STAIR_SUPERVISOR")?);

@@ -77,6 +77,11 @@ pub struct Args {
     /// are still reported in machine time.
     #[arg(long, default_value_t = 1.0)]
     real_time_factor: f64,
+    /// See through V4L2: acq-camera captures from this node (`[camera] source = "v4l2"` in the
+    /// staged acquisition.toml) and the simulator writes its frames to the output node that loops
+    /// into it (v4l2loopback: the same node; vivid: its output node).
+    #[arg(long)]
+    camera: Option<PathBuf>,
 }
 
 /// How often the watch drains its subscribers and the chaos plan is looked at.
@@ -103,6 +108,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let run_dir = args.out.clone().unwrap_or_else(|| default_run_dir(args.seed));
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
     let config = stage_config(&source, &run_dir, args.algorithm)?;
+    if let Some(node) = &args.camera {
+        let node = node.to_string_lossy();
+        launch::patch_staged_key(&config, "acquisition.toml", Some("camera"), "source", "v4l2")?;
+        launch::patch_staged_key(&config, "acquisition.toml", Some("camera"), "device", &node)?;
+    }
     let plan = args.chaos.as_deref().map(load_plan).transpose()?;
     let mut ipc = IpcConfig::load(&config)?;
     if std::env::var_os(PREFIX_ENV).is_none() {
@@ -128,6 +138,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             seed: args.seed,
             scenario: args.scenario.clone(),
             max_time_s: args.max_time_s,
+            camera_output: args.camera.clone(),
         };
         let mut set = Launched::start(&config, &prefix, &run_dir, &sim_args)?;
         if !args.json {

@@ -1,0 +1,199 @@
+//! `stairctl probe camera --device DEV [--count N] [--json]`: bring a V4L2 capture node up exactly
+//! as `acq-camera` does (`acquisition::camera::v4l2::Capture`: the same format negotiation, mmap
+//! buffers and checks), capture N frames and report the format, the driver's nominal and the
+//! measured frame rate, the timestamp jitter (intervals between the driver's buffer timestamps:
+//! p50, p99, max), drops (sequence gaps) and the counters the process would carry.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use acquisition::AcquisitionConfig;
+use acquisition::camera::format::{self, SequenceGaps, TimeSource};
+use acquisition::camera::v4l2::Capture;
+use serde_json::json;
+use shm_types::{FRAME_HEIGHT, FRAME_WIDTH};
+
+/// One captured frame's facts.
+#[derive(Debug, Clone, Copy)]
+struct Sample {
+    sequence: u32,
+    acquired_ns: u64,
+    source: TimeSource,
+    /// Dequeue time less the acquisition time: the driver's delivery latency.
+    delivery_ns: u64,
+}
+
+/// p50, p99 and max of a series, ns (nearest-rank percentiles); `None` for an empty series.
+fn spread(values: &[u64]) -> Option<(u64, u64, u64)> {
+    let mut v = values.to_vec();
+    v.sort_unstable();
+    let rank = |p: f64| v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+    (!v.is_empty()).then(|| (rank(0.50), rank(0.99), v[v.len() - 1]))
+}
+
+/// Intervals between consecutive acquisition times, ns.
+fn intervals(samples: &[Sample]) -> Vec<u64> {
+    samples
+        .windows(2)
+        .map(|w| w[1].acquired_ns.saturating_sub(w[0].acquired_ns))
+        .collect()
+}
+
+pub fn probe(device: &Path, count: usize, json_out: bool, cfg: &AcquisitionConfig) -> anyhow::Result<()> {
+    let mut cap = Capture::open(device, cfg.camera.buffers)
+        .map_err(|e| anyhow::anyhow!("{}: {e:#}", device.display()))?;
+    let f = cap.format();
+    let layout = cap.layout();
+    let nominal = cap.frame_interval();
+    let info = cap.info().clone();
+    let patience =
+        Duration::from_millis(cfg.camera.stall_timeout_ms) + cfg.camera.frame_deadline() * count as u32;
+    let end = Instant::now() + patience;
+    let mut samples = Vec::with_capacity(count);
+    let mut gaps = SequenceGaps::default();
+    let (mut dropped, mut refused, mut from_dequeue) = (0u64, 0u64, 0u64);
+    let mut luma = vec![0u8; FRAME_WIDTH * FRAME_HEIGHT];
+    while samples.len() < count && Instant::now() < end {
+        if !cap.wait(Duration::from_millis(50))? {
+            continue;
+        }
+        while samples.len() < count {
+            let got = cap.dequeue(|fr| {
+                dropped += u64::from(gaps.observe(fr.sequence));
+                if fr.flags & format::BUF_FLAG_ERROR != 0
+                    || format::copy_luma(&layout, fr.data, &mut luma).is_err()
+                {
+                    refused += 1;
+                    return;
+                }
+                let (acquired_ns, source) =
+                    format::acquired_ns(fr.flags, fr.tv_sec, fr.tv_usec, fr.dequeued_ns);
+                if source == TimeSource::Dequeue {
+                    from_dequeue += 1;
+                }
+                samples.push(Sample {
+                    sequence: fr.sequence,
+                    acquired_ns,
+                    source,
+                    delivery_ns: fr.dequeued_ns.saturating_sub(acquired_ns),
+                });
+            })?;
+            if got.is_none() {
+                break;
+            }
+        }
+    }
+    drop(cap);
+    let iv = intervals(&samples);
+    let ms = |ns: u64| ns as f64 * 1e-6;
+    let measured_fps = match (samples.first(), samples.last()) {
+        (Some(a), Some(b)) if samples.len() > 1 && b.acquired_ns > a.acquired_ns => {
+            Some((samples.len() - 1) as f64 / ((b.acquired_ns - a.acquired_ns) as f64 * 1e-9))
+        }
+        _ => None,
+    };
+    let nominal_fps = nominal.map(|(n, d)| f64::from(d) / f64::from(n));
+    let jitter = spread(&iv);
+    let delivery = spread(&samples.iter().map(|s| s.delivery_ns).collect::<Vec<_>>());
+    let clock = match samples.iter().all(|s| s.source == TimeSource::Driver) {
+        true if !samples.is_empty() => "driver CLOCK_MONOTONIC",
+        _ if from_dequeue > 0 => "dequeue time (driver timestamps not CLOCK_MONOTONIC)",
+        _ => "none",
+    };
+    let doc = json!({
+        "device": device.display().to_string(),
+        "driver": info.driver,
+        "card": info.card,
+        "bus_info": info.bus_info,
+        "format": {
+            "width": f.width, "height": f.height, "pixelformat": format::fourcc_name(f.pixelformat),
+            "bytesperline": f.bytesperline, "sizeimage": f.sizeimage,
+        },
+        "nominal_fps": nominal_fps,
+        "measured_fps": measured_fps,
+        "timestamps": clock,
+        "frames": samples.len(),
+        "first_sequence": samples.first().map(|s| s.sequence),
+        "last_sequence": samples.last().map(|s| s.sequence),
+        "interval_ms": jitter.map(|(p50, p99, max)| json!({"p50": ms(p50), "p99": ms(p99), "max": ms(max)})),
+        "delivery_ms": delivery.map(|(p50, p99, max)| json!({"p50": ms(p50), "p99": ms(p99), "max": ms(max)})),
+        "counters": {
+            "frames_dropped": dropped,
+            "frames_refused": refused,
+            "time_from_dequeue": from_dequeue,
+        },
+    });
+    if json_out {
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{} ({}, {}, {}): {}x{} {} stride {}, {} buffers",
+            device.display(),
+            info.driver,
+            info.card,
+            info.bus_info,
+            f.width,
+            f.height,
+            format::fourcc_name(f.pixelformat),
+            f.bytesperline,
+            cfg.camera.buffers
+        );
+        let fps = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
+        println!(
+            "frames {} in {}; fps nominal {} measured {}; timestamps: {clock}",
+            samples.len(),
+            count,
+            fps(nominal_fps),
+            fps(measured_fps)
+        );
+        if let Some((p50, p99, max)) = jitter {
+            println!(
+                "interval ms: p50 {:.3} p99 {:.3} max {:.3}",
+                ms(p50),
+                ms(p99),
+                ms(max)
+            );
+        }
+        if let Some((p50, p99, max)) = delivery {
+            println!(
+                "delivery (dequeue - stamp) ms: p50 {:.3} p99 {:.3} max {:.3}",
+                ms(p50),
+                ms(p99),
+                ms(max)
+            );
+        }
+        println!("counters: {}", doc["counters"]);
+    }
+    anyhow::ensure!(
+        samples.len() == count,
+        "{} of {} frames arrived",
+        samples.len(),
+        count
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spread_is_nearest_rank() {
+        assert_eq!(spread(&[]), None);
+        assert_eq!(spread(&[5]), Some((5, 5, 5)));
+        let v: Vec<u64> = (1..=100).collect();
+        assert_eq!(spread(&v), Some((50, 99, 100)));
+    }
+
+    #[test]
+    fn intervals_between_stamps() {
+        let s = |t| Sample {
+            sequence: 0,
+            acquired_ns: t,
+            source: TimeSource::Driver,
+            delivery_ns: 0,
+        };
+        assert_eq!(intervals(&[s(10), s(43), s(77)]), vec![33, 34]);
+        assert!(intervals(&[s(1)]).is_empty());
+    }
+}
