@@ -53,6 +53,10 @@ struct Args {
     /// node for v4l2loopback, the instance's output node for vivid) or an output node.
     #[arg(long)]
     camera_output: Option<PathBuf>,
+    /// Put the gyro board and the drives on this kernel CAN interface (e.g. vcan0) instead of
+    /// the shared-memory CAN bus; acq-can then needs `[can] backend = "socketcan"` on it.
+    #[arg(long, value_name = "IF")]
+    can: Option<String>,
 }
 
 fn run(args: &Args) -> anyhow::Result<Outcome> {
@@ -79,6 +83,7 @@ fn run(args: &Args) -> anyhow::Result<Outcome> {
         seed: args.seed,
         max_time_s,
         camera_output: args.camera_output.clone(),
+        can: args.can.clone(),
     };
     let result = realtime::run(&rt, &robot, &scenario, &opts)?;
     if let Some(path) = &args.metrics {

@@ -193,13 +193,15 @@ impl CanBus for SocketCanBus {
                 return Ok(None);
             }
         };
-        let mono_now = clock::monotonic_ns();
-        let change = inner.link.io_ok(mono_now);
+        let change = inner.link.io_ok(clock::monotonic_ns());
         self.log_change(change, "");
-        let at = match stamps.socket.and_then(realtime_ns) {
-            Some(real) => realtime_to_monotonic(real, realtime_now_ns(), mono_now),
-            None => mono_now,
-        };
+        // The kernel's stamp is machine time; the set reads world time (the same at a real-time
+        // factor of 1, the robot's).
+        let machine_now = clock::machine_monotonic_ns();
+        let at = clock::from_machine_ns(match stamps.socket.and_then(realtime_ns) {
+            Some(real) => realtime_to_monotonic(real, realtime_now_ns(), machine_now),
+            None => machine_now,
+        });
         Ok(Some(match frame {
             socketcan::CanFrame::Data(d) if !d.is_extended() => {
                 match CanFrame::new(d.raw_id() as u16, d.data()) {

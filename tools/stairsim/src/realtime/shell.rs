@@ -16,7 +16,7 @@ use super::outputs::{MetricsFile, RealtimeStats};
 use super::wiring::{laser_input, set_line_faults, tilt_input};
 use super::world::{Outputs, TruthRecord, World};
 use crate::devices::lms200::Lms200Device;
-use crate::devices::shell::PtyDevice;
+use crate::devices::shell::{PtyDevice, SocketCanPort, device_filters};
 use crate::devices::tcm2::{Tcm2Device, Tcm2Params};
 use crate::devices::{from_bus, to_bus};
 use crate::metrics::Outcome;
@@ -43,6 +43,9 @@ pub struct RealtimeOptions {
     /// Write the camera frames to this V4L2 node (`camera_sink`) instead of `topics::SIM_CAMERA`:
     /// a capture node (the output node looping into it is found) or an output node.
     pub camera_output: Option<PathBuf>,
+    /// Put the gyro board and the drives on this kernel CAN interface (`shell::socketcan`)
+    /// instead of `topics::CAN_BUS`.
+    pub can: Option<String>,
 }
 
 /// What a realtime run produced.
@@ -119,6 +122,10 @@ pub fn run(
     };
     let can_tx = rt.publisher(&topics::CAN_BUS)?;
     let can_rx = rt.subscriber(&topics::CAN_BUS, None)?;
+    let mut can_socket = match &opts.can {
+        Some(interface) => Some(SocketCanPort::open(interface, device_filters(robot))?),
+        None => None,
+    };
     let fault_rx = rt.subscriber(&topics::SIM_FAULT, None)?;
     let command_rx = rt.subscriber(&topics::TRACK_COMMAND, None)?;
     devices_tx.send(Stamp::sensor(clock::monotonic_ns()), &devices)?;
@@ -168,6 +175,10 @@ pub fn run(
             }
             Wake::Timer(1) => devices_tx.send(Stamp::sensor(now), &devices)?,
             Wake::Timer(_) => {
+                if let Some(port) = can_socket.as_mut() {
+                    port.maintain(now);
+                    port.drain(now, |f| world.on_can_frame(f, now, &mut out));
+                }
                 faults_changed |= faults.expire(now);
                 let wants_frames = !fault_state.camera_dropout
                     && (camera_sink.is_some() || camera_tx.connected_subscribers() > 0);
@@ -214,7 +225,10 @@ pub fn run(
             apply_faults(&fault_state, &laser, &tilt, &mut world);
         }
         for (at, f) in out.can.drain(..) {
-            can_tx.send(Stamp::sensor(at), &to_bus(&f))?;
+            match can_socket.as_mut() {
+                Some(port) => port.send(&f, now),
+                None => can_tx.send(Stamp::sensor(at), &to_bus(&f))?,
+            }
         }
         out.clear();
         Ok(if world.outcome().is_some() {
@@ -227,6 +241,16 @@ pub fn run(
         world.end(Outcome::Interrupted);
     }
     rt.set_state(ProcessState::STOPPING);
+    if let Some(port) = &can_socket {
+        let c = port.counts;
+        info!(
+            sent = c.sent,
+            received = c.received,
+            dropped = c.dropped,
+            reopens = c.reopens,
+            "CAN devices on socketcan"
+        );
+    }
     if let Some(sink) = &camera_sink {
         info!(output = %sink.path().display(), written = sink.stats.written, busy = sink.stats.busy,
             failed = sink.stats.failed, "camera frames to V4L2");
