@@ -65,6 +65,102 @@ fn samples_cross_processes_in_order_with_stamped_headers() {
     assert_eq!(t.samples_in as usize, seqs.len());
 }
 
+/// Three processes publish on `can/bus`, as the bus's nodes do, each numbering its own samples.
+/// Losses are counted per publisher: while the reader keeps up, the interleaved sequences count as
+/// nothing lost; when it stops reading, each publisher's overwritten samples are counted exactly
+/// (the gaps in that publisher's sequence), and the heartbeat names topic and publisher.
+#[test]
+fn losses_are_counted_per_publisher_on_a_shared_topic() {
+    use std::collections::BTreeMap;
+    let mut ns = Namespace::new("loss");
+    let rt = runtime(&ns, "bus-reader");
+    let sub = rt.subscriber(&topics::CAN_BUS, None).unwrap();
+    let names = ["node-a", "node-b", "node-c"];
+    for (i, name) in names.iter().enumerate() {
+        let mut cmd = ns.command(PEER);
+        cmd.args(["publish", "--topic", "can", "--interval-ms", "1", "--name", name]);
+        let p = ns.spawn(cmd);
+        let mut ready = String::new();
+        BufReader::new(ns.child(p).stdout.as_mut().unwrap())
+            .read_line(&mut ready)
+            .unwrap();
+        assert_eq!(ready.trim(), "ready");
+        // Staggered starts: the three sequences are far apart, as on the real bus.
+        std::thread::sleep(Duration::from_millis(40 * (i as u64 + 1)));
+    }
+    // Per publisher: first and last sequence number seen, and how many samples arrived.
+    let mut seen: BTreeMap<u32, (u64, u64, u64)> = BTreeMap::new();
+    let mut cross_publisher_gaps = 0u64;
+    let mut previous = 0u64;
+    let mut drain = |seen: &mut BTreeMap<u32, (u64, u64, u64)>, for_: Duration| {
+        let end = std::time::Instant::now() + for_;
+        while std::time::Instant::now() < end {
+            while let Some(s) = sub.receive().unwrap() {
+                let h = *s.header();
+                let e = seen.entry(h.source.0).or_insert((h.seq, h.seq, 0));
+                e.1 = h.seq;
+                e.2 += 1;
+                // What the old single-counter accounting counted.
+                if previous != 0 && h.seq > previous + 1 {
+                    cross_publisher_gaps += h.seq - previous - 1;
+                }
+                previous = h.seq;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    };
+    let true_losses = |seen: &BTreeMap<u32, (u64, u64, u64)>| -> BTreeMap<u32, u64> {
+        seen.iter()
+            .map(|(&s, &(first, last, n))| (s, last - first + 1 - n))
+            .collect()
+    };
+    let counted = |rt: &Runtime| -> BTreeMap<u32, u64> {
+        let mut m: BTreeMap<u32, u64> = seen_sources(names);
+        for l in rt.telemetry().losses() {
+            assert_eq!(l.topic.as_str(), topics::CAN_BUS.name);
+            *m.entry(l.source.0).or_default() += l.lost;
+        }
+        m
+    };
+
+    // Phase 1: the reader keeps up.
+    drain(&mut seen, Duration::from_millis(400));
+    assert_eq!(seen.len(), 3, "every publisher heard: {seen:?}");
+    assert_eq!(
+        counted(&rt),
+        true_losses(&seen),
+        "losses are exactly the per-publisher gaps"
+    );
+    let quiet: u64 = true_losses(&seen).values().sum();
+
+    // Phase 2: the reader stops for 300 ms; each publisher's 64-sample buffer overflows.
+    std::thread::sleep(Duration::from_millis(300));
+    drain(&mut seen, Duration::from_millis(200));
+    let truth = true_losses(&seen);
+    assert_eq!(counted(&rt), truth, "losses are exactly the per-publisher gaps");
+    for (source, lost) in &truth {
+        assert!(
+            *lost >= 100,
+            "publisher {source:08x} lost its overwritten samples: {truth:?}"
+        );
+    }
+    let total: u64 = truth.values().sum();
+    assert_eq!(rt.telemetry().counter("samples_lost"), total);
+    assert!(
+        cross_publisher_gaps > 10 * total.max(quiet),
+        "one counter across publishers would have claimed {cross_publisher_gaps} lost, the truth is {total}"
+    );
+    // The heartbeat carries the table for `stairctl status`.
+    let hb = rt.telemetry().heartbeat();
+    let listed: Vec<_> = hb.losses.iter().filter(|l| !l.topic.is_empty()).collect();
+    assert_eq!(listed.len(), 3, "{listed:?}");
+}
+
+/// The source ids of the named publishers, each with no loss yet.
+fn seen_sources<const N: usize>(names: [&str; N]) -> std::collections::BTreeMap<u32, u64> {
+    names.iter().map(|n| (shm_types::SourceId::of(n).0, 0)).collect()
+}
+
 #[test]
 fn a_late_subscriber_joins_a_running_stream() {
     let mut ns = Namespace::new("late");

@@ -18,6 +18,7 @@ mod error;
 pub mod event_loop;
 pub mod iceoryx;
 pub mod lifecycle;
+pub mod loss;
 pub mod port;
 pub mod realtime;
 mod runtime;

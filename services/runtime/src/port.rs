@@ -2,7 +2,7 @@
 //! the header stamped on send, and the hop latency recorded on receive.
 
 use core::ops::Deref;
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::time::Duration;
 
 use iceoryx2::port::listener::Listener;
@@ -13,6 +13,7 @@ use iceoryx2::sample_mut::SampleMut;
 use shm_types::{Header, LatencyKind, Message, SourceId, Topic};
 
 use crate::error::reason;
+use crate::loss::LossTable;
 use crate::telemetry::{HistogramId, SharedTelemetry};
 use crate::{RuntimeError, clock, iceoryx};
 
@@ -251,7 +252,8 @@ pub struct Subscriber<T: Message> {
     deadline: Option<Duration>,
     hop: HistogramId,
     telemetry: SharedTelemetry,
-    last_seq: Cell<u64>,
+    /// Last sequence number per publisher (the topic may have several: `can/bus`).
+    losses: RefCell<LossTable>,
     _services: (DataService<T>, EventService),
 }
 
@@ -327,7 +329,7 @@ impl<T: Message> Subscriber<T> {
             deadline,
             hop,
             telemetry,
-            last_seq: Cell::new(0),
+            losses: RefCell::new(LossTable::new(topic.qos.max_publishers)),
             _services: (data_service, event_service),
         })
     }
@@ -350,9 +352,10 @@ impl<T: Message> Subscriber<T> {
         let mut t = self.telemetry.borrow_mut();
         t.samples_in += 1;
         t.record(self.hop, header.hop_ns(received_ns));
-        let last = self.last_seq.replace(header.seq);
-        if last != 0 && header.seq > last + 1 {
-            t.count("samples_lost", header.seq - last - 1);
+        let seen = self.losses.borrow_mut().observe(header.source, header.seq);
+        t.lost(self.topic, header.source, seen.lost);
+        if seen.evicted {
+            t.count("loss_table_evictions", 1);
         }
         Ok(Some(Received { sample, received_ns }))
     }

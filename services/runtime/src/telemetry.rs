@@ -10,7 +10,10 @@ use std::rc::Rc;
 
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::{Deserializer, Serializer, V2DeflateSerializer};
-use shm_types::{FixedName, Heartbeat, LatencyKind, LatencySnapshot, Message, NamedCounter, ProcessState};
+use shm_types::{
+    FixedName, Heartbeat, LatencyKind, LatencySnapshot, Message, NamedCounter, ProcessState, PublisherLoss,
+    SourceId,
+};
 
 /// Largest latency a histogram records, ns; larger values are clamped (and visible as the max).
 pub const HISTOGRAM_MAX_NS: u64 = 10_000_000_000;
@@ -31,6 +34,8 @@ pub struct HistogramId(usize);
 struct Channel {
     kind: LatencyKind,
     name: FixedName,
+    /// When the histogram was created: the start of the window its cumulative counts cover.
+    since_ns: u64,
     histogram: Histogram<u64>,
 }
 
@@ -50,6 +55,9 @@ pub struct Telemetry {
     pub cycle_start_ns: u64,
     channels: Vec<Channel>,
     counters: Vec<NamedCounter>,
+    /// Losses by (topic, publisher), at most [`Heartbeat::MAX_LOSSES`] pairs; the counter
+    /// `samples_lost` holds the total over all pairs, including any beyond the table.
+    losses: Vec<PublisherLoss>,
     /// Snapshots that did not fit [`LatencySnapshot::CAPACITY`] (never expected; counted, not hidden).
     pub oversize_snapshots: u64,
 }
@@ -71,6 +79,7 @@ impl Telemetry {
             cycle_start_ns: 0,
             channels: Vec::new(),
             counters: Vec::new(),
+            losses: Vec::with_capacity(Heartbeat::MAX_LOSSES),
             oversize_snapshots: 0,
         }
     }
@@ -88,6 +97,7 @@ impl Telemetry {
         self.channels.push(Channel {
             kind,
             name,
+            since_ns: crate::clock::monotonic_ns(),
             histogram: new_histogram(),
         });
         HistogramId(self.channels.len() - 1)
@@ -128,6 +138,34 @@ impl Telemetry {
             .map_or(0, |c| c.value)
     }
 
+    /// Count `n` samples of `topic` lost from publisher `source` (gaps in its sequence numbers).
+    pub fn lost(&mut self, topic: &str, source: SourceId, n: u64) {
+        if n == 0 {
+            return;
+        }
+        self.count("samples_lost", n);
+        let topic = FixedName::new(topic);
+        if let Some(l) = self
+            .losses
+            .iter_mut()
+            .find(|l| l.topic == topic && l.source == source)
+        {
+            l.lost += n;
+        } else if self.losses.len() < Heartbeat::MAX_LOSSES {
+            self.losses.push(PublisherLoss {
+                topic,
+                source,
+                _reserved: 0,
+                lost: n,
+            });
+        }
+    }
+
+    /// Losses by (topic, publisher) so far.
+    pub fn losses(&self) -> &[PublisherLoss] {
+        &self.losses
+    }
+
     /// Count a rejected input under its reason.
     pub fn reject(&mut self, reason: &str) {
         self.rejected += 1;
@@ -147,6 +185,9 @@ impl Telemetry {
         hb.core_mask = self.core_mask;
         for (slot, c) in hb.counters.iter_mut().zip(&self.counters) {
             *slot = *c;
+        }
+        for (slot, l) in hb.losses.iter_mut().zip(&self.losses) {
+            *slot = *l;
         }
         hb
     }
@@ -170,6 +211,7 @@ impl Telemetry {
             }
             snapshot.channel = c.name;
             snapshot.kind = c.kind;
+            snapshot.since_ns = c.since_ns;
             snapshot.encoded_len = buf.len() as u32;
             snapshot.encoded[..buf.len()].copy_from_slice(&buf);
             snapshot.encoded[buf.len()..].fill(0);
@@ -256,6 +298,53 @@ mod tests {
         assert_eq!(hb.counters[0].value, 2);
         assert_eq!(hb.counters[1].value, 5);
         assert!(hb.counters[2].name.is_empty());
+    }
+
+    #[test]
+    fn losses_are_kept_per_topic_and_publisher_and_totalled() {
+        let mut t = Telemetry::new("acq-can", 1);
+        let (a, b) = (SourceId::of("stairsim"), SourceId::of("other"));
+        t.lost("can/bus", a, 3);
+        t.lost("can/bus", b, 0);
+        t.lost("can/bus", a, 2);
+        t.lost("sensors/gyro", b, 1);
+        for i in 0..20 {
+            t.lost("sim/fault", SourceId::of(&format!("p{i}")), 1);
+        }
+        let hb = t.heartbeat();
+        assert_eq!(
+            (
+                hb.losses[0].topic.as_str(),
+                hb.losses[0].source,
+                hb.losses[0].lost
+            ),
+            ("can/bus", a, 5)
+        );
+        assert_eq!(
+            (hb.losses[1].topic.as_str(), hb.losses[1].lost),
+            ("sensors/gyro", 1)
+        );
+        assert!(hb.losses.iter().all(|l| !l.topic.is_empty()), "table full");
+        assert_eq!(t.losses().len(), Heartbeat::MAX_LOSSES);
+        // The total keeps what the table could not hold.
+        assert_eq!(t.counter("samples_lost"), 5 + 1 + 20);
+    }
+
+    #[test]
+    fn a_snapshot_carries_its_window() {
+        let before = crate::clock::monotonic_ns();
+        let mut t = Telemetry::new("x", 0);
+        let h = t.histogram(LatencyKind::HOP, "sensors/gyro");
+        t.record(h, 10);
+        let mut snaps = Vec::new();
+        let taken = crate::clock::monotonic_ns();
+        t.snapshots(taken, |s| snaps.push(*s));
+        assert!(
+            snaps[0].since_ns >= before && snaps[0].since_ns <= taken,
+            "{:?}",
+            snaps[0].since_ns
+        );
+        assert_eq!(snaps[0].taken_ns, taken);
     }
 
     #[test]

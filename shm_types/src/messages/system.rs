@@ -2,7 +2,7 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::FixedName;
+use crate::{FixedName, SourceId};
 
 /// A process's lifecycle state, as reported in its heartbeat.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
@@ -40,9 +40,23 @@ pub struct NamedCounter {
     pub value: u64,
 }
 
+/// Samples one subscriber of a process lost from one publisher of a topic: the gaps in that
+/// publisher's sequence numbers (each publisher numbers its own samples, so gaps are only
+/// meaningful per publisher, never across the publishers of a shared topic such as `can/bus`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("stair.PublisherLoss.v1")]
+#[repr(C)]
+pub struct PublisherLoss {
+    pub topic: FixedName,
+    /// The publisher (its header's source id: the publishing process's name hashed).
+    pub source: SourceId,
+    pub _reserved: u32,
+    pub lost: u64,
+}
+
 /// Every process's periodic proof of life.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
-#[type_name("stair.Heartbeat.v1")]
+#[type_name("stair.Heartbeat.v2")]
 #[repr(C)]
 pub struct Heartbeat {
     pub process: FixedName,
@@ -61,10 +75,15 @@ pub struct Heartbeat {
     pub core_mask: u64,
     /// Process-specific counters; unused slots have an empty name.
     pub counters: [NamedCounter; Heartbeat::MAX_COUNTERS],
+    /// Losses by (topic, publisher), the first [`Heartbeat::MAX_LOSSES`] pairs that lost anything;
+    /// unused slots have an empty topic. The counter `samples_lost` is the total over every pair,
+    /// including any that did not fit here.
+    pub losses: [PublisherLoss; Heartbeat::MAX_LOSSES],
 }
 
 impl Heartbeat {
     pub const MAX_COUNTERS: usize = 12;
+    pub const MAX_LOSSES: usize = 8;
 }
 
 /// What a latency histogram measures.
@@ -97,7 +116,7 @@ impl LatencyKind {
 /// One HdrHistogram (nanoseconds), cumulative since the process started, serialised in the standard
 /// V2 compressed format so the tools can merge snapshots and write standard histogram logs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[type_name("stair.LatencySnapshot.v1")]
+#[type_name("stair.LatencySnapshot.v2")]
 #[repr(C)]
 pub struct LatencySnapshot {
     pub process: FixedName,
@@ -108,6 +127,9 @@ pub struct LatencySnapshot {
     pub pid: u32,
     /// When the process started: a new value means the histogram restarted from zero.
     pub started_ns: u64,
+    /// When the histogram began to accumulate (created with its port), CLOCK_MONOTONIC ns: with
+    /// `taken_ns`, the window the cumulative histogram covers.
+    pub since_ns: u64,
     pub taken_ns: u64,
     /// Number of valid bytes of `encoded`.
     pub encoded_len: u32,

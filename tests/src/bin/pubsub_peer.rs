@@ -17,6 +17,8 @@ enum TopicArg {
     Gyro,
     Attitude,
     Tracks,
+    /// `can/bus`: the topic every node of the simulated bus publishes.
+    Can,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -47,6 +49,7 @@ fn main() -> anyhow::Result<()> {
         TopicArg::Gyro => role(&rt, &args, &topics::GYRO),
         TopicArg::Attitude => role(&rt, &args, &topics::ATTITUDE),
         TopicArg::Tracks => role(&rt, &args, &topics::TRACK_COMMAND),
+        TopicArg::Can => role(&rt, &args, &topics::CAN_BUS),
     }
 }
 

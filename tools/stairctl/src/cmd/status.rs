@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use serde::Serialize;
-use shm_types::{Heartbeat, topics};
+use shm_types::{Heartbeat, SourceId, topics};
 use stair_runtime::clock;
 
 use super::observe::{collect, observer};
@@ -34,6 +34,49 @@ struct ProcessStatus {
     rejected: u64,
     deadline_misses: u64,
     counters: BTreeMap<String, u64>,
+    /// Samples this process's subscribers lost, by topic and publisher.
+    losses: Vec<Loss>,
+}
+
+/// The samples one process lost of one topic from one publisher.
+#[derive(Debug, Serialize)]
+struct Loss {
+    topic: String,
+    /// The publishing process's name (`#` and the source id in hex when no heartbeat names it).
+    publisher: String,
+    lost: u64,
+}
+
+/// The losses a heartbeat reports, the publishers named after the processes seen.
+fn losses(hb: &Heartbeat, names: &BTreeMap<u32, String>) -> Vec<Loss> {
+    let mut rows: Vec<Loss> = hb
+        .losses
+        .iter()
+        .filter(|l| !l.topic.is_empty())
+        .map(|l| Loss {
+            topic: l.topic.as_str().to_string(),
+            publisher: names
+                .get(&l.source.0)
+                .cloned()
+                .unwrap_or_else(|| format!("#{:08x}", l.source.0)),
+            lost: l.lost,
+        })
+        .collect();
+    // Pairs beyond the heartbeat's table are only in the total; show them as such, not as nothing.
+    let total = hb
+        .counters
+        .iter()
+        .find(|c| c.name.as_str() == "samples_lost")
+        .map_or(0, |c| c.value);
+    let listed: u64 = rows.iter().map(|l| l.lost).sum();
+    if total > listed {
+        rows.push(Loss {
+            topic: "(other)".into(),
+            publisher: "(other)".into(),
+            lost: total - listed,
+        });
+    }
+    rows
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -49,6 +92,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     })?;
     let now = clock::monotonic_ns();
     let restarts = supervisor_restarts(&seen);
+    let names: BTreeMap<u32, String> = seen.keys().map(|n| (SourceId::of(n).0, n.clone())).collect();
     let rows: Vec<ProcessStatus> = seen
         .iter()
         .map(|(name, (first, t0, last, t1))| {
@@ -71,6 +115,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     .filter(|c| !c.name.is_empty())
                     .map(|c| (c.name.as_str().to_string(), c.value))
                     .collect(),
+                losses: losses(last, &names),
             }
         })
         .collect();
@@ -112,6 +157,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             r.rejected,
             r.deadline_misses
         );
+    }
+    let lost: Vec<(&str, &Loss)> = rows
+        .iter()
+        .flat_map(|r| r.losses.iter().map(|l| (r.name.as_str(), l)))
+        .collect();
+    if !lost.is_empty() {
+        println!();
+        println!(
+            "{:<14} {:<26} {:<14} {:>10}",
+            "lost by", "topic", "publisher", "samples"
+        );
+        for (process, l) in lost {
+            println!(
+                "{:<14} {:<26} {:<14} {:>10}",
+                process, l.topic, l.publisher, l.lost
+            );
+        }
     }
     Ok(())
 }

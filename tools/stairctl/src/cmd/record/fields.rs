@@ -183,12 +183,13 @@ objects! {
     TrackCommand { left_m_s, right_m_s, arm_angle_rad, mode, phase } skip { _reserved };
     DrivePermit { valid_until_ns, epoch, granted } skip { _reserved };
     NamedCounter { name, value };
+    PublisherLoss { topic, source, lost } skip { _reserved };
     Heartbeat {
         process, pid, state, started_ns, samples_in, samples_out, rejected, deadline_misses,
-        core_mask, counters
+        core_mask, counters, losses
     } skip { _reserved };
     LatencySnapshot {
-        process, channel, kind, pid, started_ns, taken_ns, encoded_len,
+        process, channel, kind, pid, started_ns, since_ns, taken_ns, encoded_len,
         encoded => encoded_prefix(encoded, *encoded_len)
     } skip { _reserved, _reserved2 };
     LifecycleRequest { target, request_id, command } skip { _reserved };
