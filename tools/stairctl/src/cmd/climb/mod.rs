@@ -257,7 +257,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let (book, restarts, chaos) = outcome;
     let latest = book.merged();
     let report = LatencyReport::of(&latest);
-    write_hlog(&run_dir.join("latency.hlog"), &latest)?;
+    write_hlog(&run_dir.join("latency.hlog"), &book)?;
     std::fs::write(
         run_dir.join("latency.json"),
         serde_json::to_string_pretty(&report.hops)?,
