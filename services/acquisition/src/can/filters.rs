@@ -16,6 +16,8 @@ use super::master::MasterParams;
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ReceiveFilter {
     ids: Vec<u16>,
+    /// Every frame passes (the operator's probe listens to the whole bus).
+    all: bool,
 }
 
 impl ReceiveFilter {
@@ -30,7 +32,16 @@ impl ReceiveFilter {
         ids.push(gyro_cob_id);
         ids.sort_unstable();
         ids.dedup();
-        Self { ids }
+        Self { ids, all: false }
+    }
+
+    /// Every standard and extended data frame: for a listener that reports the whole bus
+    /// (`stairctl probe can`), not for the CAN owner.
+    pub fn everything() -> Self {
+        Self {
+            ids: Vec::new(),
+            all: true,
+        }
     }
 
     pub fn ids(&self) -> &[u16] {
@@ -39,13 +50,16 @@ impl ReceiveFilter {
 
     /// Whether a classic data frame with this 11-bit id passes.
     pub fn accepts(&self, id: u16) -> bool {
-        self.ids.binary_search(&id).is_ok()
+        self.all || self.ids.binary_search(&id).is_ok()
     }
 
     /// `(can_id, can_mask)` pairs for `CAN_RAW_FILTER`: each id exactly, as a standard data frame
     /// (the EFF and RTR flags are in the mask and clear in the id, so neither a 29-bit frame with
     /// the same low bits nor a remote request matches).
     pub fn kernel_filters(&self) -> Vec<(u32, u32)> {
+        if self.all {
+            return vec![(0, 0)];
+        }
         let mask = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG;
         self.ids.iter().map(|&id| (u32::from(id), mask)).collect()
     }
@@ -84,6 +98,8 @@ mod tests {
         let k = f.kernel_filters();
         assert_eq!(k.len(), 9);
         assert_eq!(k[0], (0x081, 0xC000_07FF));
+        let all = ReceiveFilter::everything();
+        assert!(all.accepts(0x123) && all.kernel_filters() == vec![(0, 0)]);
     }
 
     #[test]

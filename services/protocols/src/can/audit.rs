@@ -100,6 +100,54 @@ pub fn classify(params: &AuditParams, frame: &CanFrame) -> (FrameKind, Option<u8
     }
 }
 
+/// One line saying what a standard frame carries, decoded by the project's decoders (or why it
+/// does not decode), for the operator's probe.
+pub fn describe(params: &AuditParams, frame: &CanFrame) -> String {
+    let (kind, node) = classify(params, frame);
+    let n = node.unwrap_or(0);
+    let text = match kind {
+        FrameKind::Gyro => params.gyro.decode(frame).map(|s| {
+            let r = params
+                .gyro
+                .rates_deg_s(&s)
+                .map(|r| r.map_or("invalid".into(), |v| format!("{v:.3}")));
+            format!(
+                "gyro seq {} rates [{}, {}, {}] deg/s",
+                s.sequence, r[0], r[1], r[2]
+            )
+        }),
+        FrameKind::Tpdo if frame.id == 0x180 + u16::from(n) => Tpdo1::decode(frame, n).map(|p| {
+            let state = p.state().map_or("undefined".into(), |s| format!("{s:?}"));
+            format!(
+                "node {n} TPDO1 statusword 0x{:04X} ({state}) actual velocity {}",
+                p.statusword, p.actual_velocity
+            )
+        }),
+        FrameKind::Rpdo if frame.id == 0x200 + u16::from(n) => Rpdo1::decode(frame, n).map(|p| {
+            format!(
+                "node {n} RPDO1 controlword 0x{:04X} target velocity {}",
+                p.controlword, p.target_velocity
+            )
+        }),
+        FrameKind::Heartbeat => decode_heartbeat(frame).map(|(_, s)| format!("node {n} heartbeat {s:?}")),
+        FrameKind::SdoRequest => {
+            decode_sdo_request(frame).map(|(_, r)| format!("node {n} SDO request {r:?}"))
+        }
+        FrameKind::SdoResponse => {
+            decode_sdo_response(frame).map(|(_, r)| format!("node {n} SDO answer {r:?}"))
+        }
+        FrameKind::Nmt => decode_nmt(frame).map(|(c, to)| format!("NMT {c:?} to node {to}")),
+        FrameKind::Emergency => Ok(format!("node {n} EMCY {:02X?}", frame.payload().unwrap_or(&[]))),
+        other => Ok(format!(
+            "{} id 0x{:03X} len {}",
+            other.name(),
+            frame.id,
+            frame.len
+        )),
+    };
+    text.unwrap_or_else(|e| format!("{} of node {n}: does not decode: {e}", kind.name()))
+}
+
 /// A protocol violation, with where it was found.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Violation {
@@ -634,6 +682,21 @@ mod tests {
         assert_eq!(r.error_classes.get("bus_error"), Some(&1));
         assert_eq!(r.by_kind.get(&(FrameKind::Foreign, None)), Some(&1));
         assert_eq!(r.by_kind.get(&(FrameKind::Gyro, None)), Some(&5));
+    }
+
+    #[test]
+    fn frames_are_described() {
+        let p = params();
+        let g = p.gyro.encode(&p.gyro.sample_from_rates(7, [1.0, 0.0, -2.0]));
+        assert_eq!(describe(&p, &g), "gyro seq 7 rates [1.000, 0.000, -2.000] deg/s");
+        let hb = encode_heartbeat(100, NmtState::Operational).unwrap();
+        assert_eq!(describe(&p, &hb), "node 100 heartbeat Operational");
+        let short = CanFrame::new(0x181, &[0x27]).unwrap();
+        assert!(describe(&p, &short).contains("does not decode"));
+        assert_eq!(
+            describe(&p, &CanFrame::new(0x7F0, &[]).unwrap()),
+            "foreign id 0x7F0 len 0"
+        );
     }
 
     #[test]

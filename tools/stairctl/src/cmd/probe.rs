@@ -9,6 +9,7 @@
 //! program speaking the protocol on a pty.
 
 mod camera;
+mod can;
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -28,15 +29,26 @@ pub enum Kind {
     Tcm2,
     /// A V4L2 capture node (`--device /dev/videoN`; `--count` frames, say 100 for the jitter).
     Camera,
+    /// A kernel CAN interface (`--interface can0`; `--count` frames): decoded frames by node and
+    /// kind, error frames, the protocol audit ([`can`]).
+    Can,
 }
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[arg(value_enum)]
     kind: Kind,
-    /// The serial device (a UART, a USB adapter, a pty).
-    #[arg(long)]
+    /// The serial device (a UART, a USB adapter, a pty), or the camera's capture node.
+    #[arg(
+        long,
+        default_value = "",
+        hide_default_value = true,
+        required_unless_present = "interface"
+    )]
     device: PathBuf,
+    /// The CAN interface (probe can).
+    #[arg(long)]
+    interface: Option<String>,
     /// Rate: for the LMS-200 the one to switch it to (default robot.toml), for the TCM2 the line's.
     #[arg(long)]
     baud: Option<u32>,
@@ -52,7 +64,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let dir = ConfigDir::discover(None)?;
     let robot: RobotModel = dir.load("robot.toml")?;
     let cfg: AcquisitionConfig = dir.load("acquisition.toml")?;
+    if args.kind != Kind::Can {
+        anyhow::ensure!(
+            !args.device.as_os_str().is_empty(),
+            "probe {:?} needs --device PATH",
+            args.kind
+        );
+    }
     match args.kind {
+        Kind::Can => {
+            let interface = args.interface.as_deref();
+            can::probe(
+                &dir,
+                interface.ok_or_else(|| anyhow::anyhow!("probe can needs --interface IF"))?,
+                args.count,
+                args.json,
+            )
+        }
         Kind::Lms200 => probe_lms200(&args, &robot, &cfg),
         Kind::Tcm2 => probe_tcm2(&args, &robot, &cfg),
         Kind::Camera => camera::probe(&args.device, args.count, args.json, &cfg),

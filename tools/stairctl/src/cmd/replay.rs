@@ -1,3 +1,6 @@
+//! `stairctl replay can --candump FILE [--json]`: a can-utils recording of the bus checked
+//! against the drive profile and the gyro board's frame ([`can`]).
+//!
 //! `stairctl replay laser --carmen FILE [--json]`: run a recorded laser log through the laser wall
 //! algorithm (the same library the perception process runs) and print, per scan, the heading and
 //! wall distances, then a summary with the reasons scans gave no observation and the time per scan.
@@ -5,6 +8,8 @@
 //! The log is read as the robot's own scanner would see it: readings at or beyond the robot's
 //! laser range (`config/robot.toml` `[sensors.laser] max_range_m`, or `--max-range`) are no echo.
 //! Heading is CCW positive relative to the walls, modulo 90 deg, in [-45, 45).
+
+pub mod can;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -23,6 +28,8 @@ pub enum ReplayTarget {
     Laser(LaserArgs),
     /// Replay a BROAD-style IMU log through the attitude filter and score it against its reference.
     Imu(ImuArgs),
+    /// Check a `candump -L` log of the CAN bus against the CiA 402 profile and the gyro frame.
+    Can(can::CanArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -72,6 +79,7 @@ pub fn run(target: ReplayTarget) -> anyhow::Result<()> {
     match target {
         ReplayTarget::Laser(a) => laser(a),
         ReplayTarget::Imu(a) => imu(a),
+        ReplayTarget::Can(a) => can::run(a),
     }
 }
 

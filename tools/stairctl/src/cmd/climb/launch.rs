@@ -160,6 +160,8 @@ pub struct SimulatorArgs {
     pub max_time_s: Option<f64>,
     /// `stairsim --camera-output`: the V4L2 capture node whose looping output gets the frames.
     pub camera_output: Option<PathBuf>,
+    /// `stairsim --can`: the kernel CAN interface the simulated gyro board and drives sit on.
+    pub can: Option<String>,
 }
 
 impl Launched {
@@ -206,6 +208,9 @@ impl Launched {
         }
         if let Some(t) = sim.max_time_s {
             s.arg("--max-time-s").arg(t.to_string());
+        }
+        if let Some(interface) = &sim.can {
+            s.arg("--can").arg(interface);
         }
         if let Some(node) = &sim.camera_output {
             s.arg("--camera-output").arg(node);

@@ -82,6 +82,11 @@ pub struct Args {
     /// into it (v4l2loopback: the same node; vivid: its output node).
     #[arg(long)]
     camera: Option<PathBuf>,
+    /// Every CAN frame through the kernel's CAN stack: the simulator's gyro board and drives on
+    /// this interface (e.g. vcan0) and acq-can on it (`[can] backend = "socketcan"`, `interface`
+    /// in the staged acquisition.toml).
+    #[arg(long, value_name = "IF")]
+    can: Option<String>,
 }
 
 /// How often the watch drains its subscribers and the chaos plan is looked at.
@@ -113,6 +118,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         launch::patch_staged_key(&config, "acquisition.toml", Some("camera"), "source", "v4l2")?;
         launch::patch_staged_key(&config, "acquisition.toml", Some("camera"), "device", &node)?;
     }
+    if let Some(interface) = &args.can {
+        launch::patch_staged_key(&config, "acquisition.toml", Some("can"), "backend", "socketcan")?;
+        launch::patch_staged_key(&config, "acquisition.toml", Some("can"), "interface", interface)?;
+    }
     let plan = args.chaos.as_deref().map(load_plan).transpose()?;
     let mut ipc = IpcConfig::load(&config)?;
     if std::env::var_os(PREFIX_ENV).is_none() {
@@ -139,6 +148,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             scenario: args.scenario.clone(),
             max_time_s: args.max_time_s,
             camera_output: args.camera.clone(),
+            can: args.can.clone(),
         };
         let mut set = Launched::start(&config, &prefix, &run_dir, &sim_args)?;
         if !args.json {
