@@ -22,7 +22,10 @@ const FIELD_NONE: u32 = 1;
 const CAP_VIDEO_CAPTURE: u32 = 0x1;
 const CAP_VIDEO_OUTPUT: u32 = 0x2;
 const CAP_DEVICE_CAPS: u32 = 0x8000_0000;
-const GREY: u32 = u32::from_le_bytes(*b"GREY");
+/// 8-bit greyscale (`V4L2_PIX_FMT_GREY`).
+pub const GREY: u32 = u32::from_le_bytes(*b"GREY");
+/// Packed 4:2:2 `Y0 U Y1 V` (`V4L2_PIX_FMT_YUYV`).
+pub const YUYV: u32 = u32::from_le_bytes(*b"YUYV");
 
 /// `struct v4l2_capability`.
 #[repr(C)]
@@ -177,6 +180,13 @@ impl V4l2Sink {
     /// Open `path` and set 640x480 GREY on its output; any other format the driver answers with is
     /// an error (the capture side would refuse it anyway).
     pub fn open(path: &Path) -> io::Result<Self> {
+        Self::open_format(path, FRAME_WIDTH as u32, FRAME_HEIGHT as u32, GREY)
+    }
+
+    /// Open `path` with another output format (`pixelformat` a V4L2 fourcc; GREY and YUYV are
+    /// packed at 1 and 2 bytes a pixel): the tests' writer of formats the capture must reduce or
+    /// refuse. The driver must take exactly this format.
+    pub fn open_format(path: &Path, width: u32, height: u32, pixelformat: u32) -> io::Result<Self> {
         let fd = open(path, libc::O_RDWR | libc::O_NONBLOCK)?;
         let info = query(&fd)?;
         if info.caps & CAP_VIDEO_OUTPUT == 0 {
@@ -188,24 +198,25 @@ impl V4l2Sink {
         // SAFETY: all-integer struct; S_FMT reads and fills it.
         let mut f: Format = unsafe { std::mem::zeroed() };
         f.type_ = BUF_TYPE_VIDEO_OUTPUT;
+        let bytes_per_pixel = if pixelformat == GREY { 1 } else { 2 };
         f.pix = PixFormat {
-            width: FRAME_WIDTH as u32,
-            height: FRAME_HEIGHT as u32,
-            pixelformat: GREY,
+            width,
+            height,
+            pixelformat,
             field: FIELD_NONE,
-            bytesperline: FRAME_WIDTH as u32,
-            sizeimage: (FRAME_WIDTH * FRAME_HEIGHT) as u32,
+            bytesperline: width * bytes_per_pixel,
+            sizeimage: width * height * bytes_per_pixel,
             ..Default::default()
         };
         if unsafe { libc::ioctl(fd.as_raw_fd(), VIDIOC_S_FMT as _, &mut f) } < 0 {
             return Err(io::Error::last_os_error());
         }
         let p = f.pix;
-        if p.width as usize != FRAME_WIDTH || p.height as usize != FRAME_HEIGHT || p.pixelformat != GREY {
+        if p.width != width || p.height != height || p.pixelformat != pixelformat {
             return Err(io::Error::new(
                 io::ErrorKind::InvalidInput,
                 format!(
-                    "{} took {}x{} {:#x} instead of 640x480 GREY",
+                    "{} took {}x{} {:#x} instead of {width}x{height} {pixelformat:#x}",
                     path.display(),
                     p.width,
                     p.height,
