@@ -15,8 +15,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use shm_types::{CameraFrame, FRAME_HEIGHT, FRAME_WIDTH, Heartbeat, ProcessState, topics};
-use stair_runtime::{Received, Runtime, RuntimeOptions, Subscriber, clock};
+use shm_types::{CameraFrame, FRAME_HEIGHT, FRAME_WIDTH, Header, Heartbeat, ProcessState, topics};
+use stair_runtime::{Runtime, RuntimeOptions, Subscriber, clock};
 use stairsim::realtime::camera_sink::{self, V4l2Sink};
 use system_tests::{Namespace, binary, config_dir, eventually};
 
@@ -61,6 +61,18 @@ fn copy_tree(from: &Path, to: &Path) {
             std::fs::copy(e.path(), target).unwrap();
         }
     }
+}
+
+/// What a test keeps of a published frame.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    width: u32,
+    height: u32,
+    frame_number: u32,
+    header: Header,
+    /// The written pattern it is, unchanged ([`which_pattern`]).
+    pattern: Option<u8>,
+    head: [u8; 8],
 }
 
 /// `acq-camera` on `device` in its own namespace, and a reader of its frames and heartbeats.
@@ -136,13 +148,21 @@ impl Camera {
         })
     }
 
-    /// Up to `n` frames, waiting at most `timeout`.
-    fn frames(&mut self, n: usize, timeout: Duration) -> Vec<Received<CameraFrame>> {
+    /// Up to `n` frames, waiting at most `timeout`; only what the tests check is kept (a subscriber
+    /// may borrow only a few shared-memory samples at once).
+    fn frames(&mut self, n: usize, timeout: Duration) -> Vec<Seen> {
         let end = Instant::now() + timeout;
         let mut out = Vec::new();
         while out.len() < n && Instant::now() < end {
             match self.frames.receive().unwrap() {
-                Some(f) => out.push(f),
+                Some(f) => out.push(Seen {
+                    width: f.width,
+                    height: f.height,
+                    frame_number: f.frame_number,
+                    header: *f.header(),
+                    pattern: which_pattern(&f),
+                    head: f.pixels[..8].try_into().unwrap(),
+                }),
                 None => std::thread::sleep(Duration::from_millis(5)),
             }
             let _ = self.heartbeat();
@@ -251,7 +271,7 @@ fn acq_camera_captures_vivid_with_monotonic_driver_timestamps() {
     let mut prev: Option<(u64, u32)> = None;
     for f in &frames {
         assert_eq!((f.width, f.height), (640, 480));
-        let h = f.header();
+        let h = &f.header;
         assert!(h.acquired_ns <= h.published_ns, "acquired after published: {h:?}");
         assert!(h.acquired_ns <= now, "acquired in the future: {h:?}");
         assert!(
@@ -292,10 +312,10 @@ fn the_loop_publishes_the_written_frames_unchanged() {
     );
     for f in &frames {
         assert!(
-            which_pattern(f).is_some(),
+            f.pattern.is_some(),
             "frame {} is not a written pattern (first bytes {:?})",
             f.frame_number,
-            &f.pixels[..8]
+            f.head
         );
     }
     println!(
@@ -318,10 +338,10 @@ fn yuyv_is_reduced_to_luma() {
     assert!(frames.len() >= 3, "{} YUYV frames; {summary}", frames.len());
     for f in &frames {
         assert!(
-            which_pattern(f).is_some(),
+            f.pattern.is_some(),
             "frame {} is not the written luma (first bytes {:?})",
             f.frame_number,
-            &f.pixels[..8]
+            f.head
         );
     }
     writer.stop();

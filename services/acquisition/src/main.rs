@@ -87,7 +87,12 @@ fn main() -> anyhow::Result<()> {
             let settings = acquisition::tilt::settings(&robot.sensors.tilt, &cfg.tilt);
             acquisition::tilt::process::run(&rt, &device, &settings)
         }
-        Bus::Camera => acquisition::camera::run(&rt, &cfg.camera, args.device.as_deref()),
+        Bus::Camera => acquisition::camera::run(
+            &rt,
+            &cfg.camera,
+            robot.sensors.camera.rate_hz,
+            args.device.as_deref(),
+        ),
     }
 }
 

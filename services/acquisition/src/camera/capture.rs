@@ -10,7 +10,8 @@
 //! and signal handling going instead, as in the serial processes.
 //!
 //! Counters in the heartbeat: `frames_dropped` (sequence gaps), `time_from_dequeue` (frames whose
-//! driver timestamp was not CLOCK_MONOTONIC, stamped at dequeue instead), `opened`, `frame_overdue`,
+//! driver timestamp was not CLOCK_MONOTONIC, stamped at dequeue instead), `time_ahead` (a
+//! monotonic stamp later than the dequeue, clamped to it), `opened`, `frame_overdue`,
 //! and as rejections the reason a device or frame was refused (`open_failed`, `format_size`,
 //! `format_pixel`, `device_gone`, `device_io`, `stalled`, `frame_short`, `frame_error`, ...).
 
@@ -35,6 +36,8 @@ const POLL: Duration = Duration::from_millis(20);
 pub struct Settings {
     pub device: PathBuf,
     pub buffers: u32,
+    /// The frame rate asked of the driver (robot.toml `[sensors.camera] rate_hz`).
+    pub rate_hz: f64,
     pub frame_deadline: Duration,
     pub stall_timeout: Duration,
     pub backoff_initial: Duration,
@@ -42,10 +45,11 @@ pub struct Settings {
 }
 
 impl Settings {
-    pub fn from_params(p: &CameraParams, device: Option<&str>) -> Self {
+    pub fn from_params(p: &CameraParams, rate_hz: f64, device: Option<&str>) -> Self {
         Self {
             device: PathBuf::from(device.unwrap_or(&p.device)),
             buffers: p.buffers,
+            rate_hz,
             frame_deadline: p.frame_deadline(),
             stall_timeout: Duration::from_millis(p.stall_timeout_ms),
             backoff_initial: Duration::from_millis(p.backoff_initial_ms),
@@ -63,7 +67,7 @@ pub fn run(rt: &Runtime, s: &Settings) -> anyhow::Result<()> {
     let mut last_reason = "";
     rt.set_state(ProcessState::STARTING);
     while hk.tick() {
-        let failure = match Capture::open(&s.device, s.buffers) {
+        let failure = match Capture::open(&s.device, s.buffers, Some(s.rate_hz)) {
             Ok(mut cap) => {
                 let f = cap.format();
                 info!(
@@ -72,6 +76,7 @@ pub fn run(rt: &Runtime, s: &Settings) -> anyhow::Result<()> {
                     format = format::fourcc_name(f.pixelformat),
                     stride = f.bytesperline,
                     buffers = cap.buffer_count(),
+                    interval = ?cap.frame_interval(),
                     "streaming"
                 );
                 rt.telemetry().count("opened", 1);
@@ -209,8 +214,10 @@ fn publish(
         out.frame_number = frame.sequence;
         let (acquired, source) =
             format::acquired_ns(frame.flags, frame.tv_sec, frame.tv_usec, frame.dequeued_ns);
-        if source == TimeSource::Dequeue {
-            rt.telemetry().count("time_from_dequeue", 1);
+        match source {
+            TimeSource::Driver => {}
+            TimeSource::Dequeue => rt.telemetry().count("time_from_dequeue", 1),
+            TimeSource::DriverAhead => rt.telemetry().count("time_ahead", 1),
         }
         publisher.publish(out, Stamp::sensor(acquired))?;
         Ok(true)

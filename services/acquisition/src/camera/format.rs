@@ -215,11 +215,15 @@ pub enum TimeSource {
     Driver,
     /// The time the buffer was dequeued: the driver's timestamp is on another clock or missing.
     Dequeue,
+    /// The driver's CLOCK_MONOTONIC timestamp was later than the dequeue (vivid stamps a frame with
+    /// the scheduled end of its frame period, a period ahead of delivering it): a frame cannot have
+    /// been taken after it arrived, so it is stamped at the dequeue.
+    DriverAhead,
 }
 
 /// A frame's acquisition time on CLOCK_MONOTONIC, ns: the driver's buffer timestamp when its flags
 /// say it is monotonic and it is set, else `dequeued_ns` (later than the exposure by the driver's
-/// latency, so the caller counts it).
+/// latency, so the caller counts it); never later than `dequeued_ns`.
 pub fn acquired_ns(flags: u32, tv_sec: i64, tv_usec: i64, dequeued_ns: u64) -> (u64, TimeSource) {
     let monotonic = flags & BUF_FLAG_TIMESTAMP_MASK == BUF_FLAG_TIMESTAMP_MONOTONIC;
     let valid = tv_sec > 0 && (0..1_000_000).contains(&tv_usec) || tv_sec == 0 && tv_usec > 0;
@@ -227,7 +231,11 @@ pub fn acquired_ns(flags: u32, tv_sec: i64, tv_usec: i64, dequeued_ns: u64) -> (
         let ns = (tv_sec as u64)
             .saturating_mul(1_000_000_000)
             .saturating_add(tv_usec as u64 * 1_000);
-        (ns, TimeSource::Driver)
+        if ns > dequeued_ns {
+            (dequeued_ns, TimeSource::DriverAhead)
+        } else {
+            (ns, TimeSource::Driver)
+        }
     } else {
         (dequeued_ns, TimeSource::Dequeue)
     }
@@ -401,13 +409,19 @@ mod tests {
     #[test]
     fn monotonic_driver_timestamps_used_else_dequeue_time() {
         let mono = BUF_FLAG_TIMESTAMP_MONOTONIC;
+        let later = 20_000_000_000;
         assert_eq!(
-            acquired_ns(mono, 12, 345_678, 99),
+            acquired_ns(mono, 12, 345_678, later),
             (12_345_678_000, TimeSource::Driver)
         );
         assert_eq!(
-            acquired_ns(mono | BUF_FLAG_ERROR, 1, 0, 99),
+            acquired_ns(mono | BUF_FLAG_ERROR, 1, 0, later),
             (1_000_000_000, TimeSource::Driver)
+        );
+        // Stamped after it was dequeued: at the dequeue.
+        assert_eq!(
+            acquired_ns(mono, 12, 0, 11_000_000_000),
+            (11_000_000_000, TimeSource::DriverAhead)
         );
         // Unknown clock, copied from the writer (0x4000), zero or garbage: the dequeue time.
         assert_eq!(acquired_ns(0, 12, 0, 99), (99, TimeSource::Dequeue));

@@ -31,13 +31,13 @@ pub fn check(frame: &CameraFrame) -> Result<(), FrameRejection> {
     Ok(())
 }
 
-/// Run the configured source until a termination signal; `device` overrides the configured
-/// V4L2 node.
-pub fn run(rt: &Runtime, params: &CameraParams, device: Option<&str>) -> anyhow::Result<()> {
+/// Run the configured source until a termination signal; `rate_hz` is the camera's frame rate
+/// (robot.toml), `device` overrides the configured V4L2 node.
+pub fn run(rt: &Runtime, params: &CameraParams, rate_hz: f64, device: Option<&str>) -> anyhow::Result<()> {
     match params.source {
         CameraSource::Sim => sim::run(rt, params.frame_deadline()),
         CameraSource::V4l2 => {
-            let settings = capture::Settings::from_params(params, device);
+            let settings = capture::Settings::from_params(params, rate_hz, device);
             capture::run(rt, &settings)
         }
     }

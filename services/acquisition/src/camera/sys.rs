@@ -181,6 +181,7 @@ pub const VIDIOC_DQBUF: u64 = ioc(IOC_READ | IOC_WRITE, 17, size_of::<v4l2_buffe
 pub const VIDIOC_STREAMON: u64 = ioc(IOC_WRITE, 18, size_of::<i32>());
 pub const VIDIOC_STREAMOFF: u64 = ioc(IOC_WRITE, 19, size_of::<i32>());
 pub const VIDIOC_G_PARM: u64 = ioc(IOC_READ | IOC_WRITE, 21, size_of::<v4l2_streamparm>());
+pub const VIDIOC_S_PARM: u64 = ioc(IOC_READ | IOC_WRITE, 22, size_of::<v4l2_streamparm>());
 
 /// All-zero value of a V4L2 struct: every one of them is plain integers, for which zero is valid
 /// (and what the kernel expects in the fields a caller does not set).
@@ -225,5 +226,6 @@ mod tests {
         assert_eq!(VIDIOC_STREAMON, 0x4004_5612);
         assert_eq!(VIDIOC_STREAMOFF, 0x4004_5613);
         assert_eq!(VIDIOC_G_PARM, 0xc0cc_5615);
+        assert_eq!(VIDIOC_S_PARM, 0xc0cc_5616);
     }
 }

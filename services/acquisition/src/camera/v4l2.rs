@@ -167,6 +167,22 @@ pub fn set_format(fd: RawFd, buf_type: u32, pixelformat: u32) -> Result<PixForma
     })
 }
 
+/// Ask the driver for `hz` frames a second (`VIDIOC_S_PARM`); the driver picks the nearest rate
+/// it has, and one without the ioctl keeps its own.
+fn set_frame_rate(fd: RawFd, hz: f64) {
+    let mut p: sys::v4l2_streamparm = sys::zeroed();
+    p.type_ = sys::V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    p.parm.capture = sys::v4l2_captureparm {
+        timeperframe: sys::v4l2_fract {
+            numerator: 1000,
+            denominator: (hz * 1000.0).round() as u32,
+        },
+        ..Default::default()
+    };
+    // SAFETY: S_PARM takes a v4l2_streamparm. Best effort: the result is read back by G_PARM.
+    let _ = unsafe { ioctl(fd, sys::VIDIOC_S_PARM, &mut p) };
+}
+
 /// One mmap'd driver buffer.
 #[derive(Debug)]
 struct Mapping {
@@ -199,9 +215,10 @@ pub struct Capture {
 }
 
 impl Capture {
-    /// Open `path`, negotiate 640x480 GREY (else YUYV), map `buffer_count` buffers, queue them and
-    /// start streaming.
-    pub fn open(path: &Path, buffer_count: u32) -> Result<Self, CaptureError> {
+    /// Open `path`, negotiate 640x480 GREY (else YUYV), ask for `rate_hz` frames a second (best
+    /// effort: drivers that cannot keep their own rate; the probe shows the result), map
+    /// `buffer_count` buffers, queue them and start streaming.
+    pub fn open(path: &Path, buffer_count: u32, rate_hz: Option<f64>) -> Result<Self, CaptureError> {
         let (fd, info) = open_node(path, libc::O_RDWR | libc::O_NONBLOCK)?;
         if info.caps & sys::V4L2_CAP_VIDEO_CAPTURE == 0 || info.caps & sys::V4L2_CAP_STREAMING == 0 {
             return Err(CaptureError::NotCapture {
@@ -216,6 +233,9 @@ impl Capture {
             format = set_format(raw, capture, format::YUYV)?;
         }
         let layout = format::accept(&format).map_err(CaptureError::Format)?;
+        if let Some(hz) = rate_hz.filter(|hz| hz.is_finite() && *hz > 0.0) {
+            set_frame_rate(raw, hz);
+        }
         let mut this = Self {
             fd,
             info,

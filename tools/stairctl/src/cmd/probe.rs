@@ -83,7 +83,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         Kind::Lms200 => probe_lms200(&args, &robot, &cfg),
         Kind::Tcm2 => probe_tcm2(&args, &robot, &cfg),
-        Kind::Camera => camera::probe(&args.device, args.count, args.json, &cfg),
+        Kind::Camera => camera::probe(
+            &args.device,
+            args.count,
+            args.json,
+            &cfg,
+            robot.sensors.camera.rate_hz,
+        ),
     }
 }
 

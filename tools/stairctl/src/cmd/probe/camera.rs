@@ -19,12 +19,13 @@ struct Sample {
     sequence: u32,
     acquired_ns: u64,
     source: TimeSource,
-    /// Dequeue time less the acquisition time: the driver's delivery latency.
-    delivery_ns: u64,
+    /// Dequeue time less the acquisition time: the driver's delivery latency (negative for a
+    /// driver that stamps a frame ahead of delivering it).
+    delivery_ns: i64,
 }
 
 /// p50, p99 and max of a series, ns (nearest-rank percentiles); `None` for an empty series.
-fn spread(values: &[u64]) -> Option<(u64, u64, u64)> {
+fn spread<T: Ord + Copy>(values: &[T]) -> Option<(T, T, T)> {
     let mut v = values.to_vec();
     v.sort_unstable();
     let rank = |p: f64| v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
@@ -39,8 +40,15 @@ fn intervals(samples: &[Sample]) -> Vec<u64> {
         .collect()
 }
 
-pub fn probe(device: &Path, count: usize, json_out: bool, cfg: &AcquisitionConfig) -> anyhow::Result<()> {
-    let mut cap = Capture::open(device, cfg.camera.buffers)
+/// `rate_hz`: the rate acq-camera asks for (robot.toml), asked for here too.
+pub fn probe(
+    device: &Path,
+    count: usize,
+    json_out: bool,
+    cfg: &AcquisitionConfig,
+    rate_hz: f64,
+) -> anyhow::Result<()> {
+    let mut cap = Capture::open(device, cfg.camera.buffers, Some(rate_hz))
         .map_err(|e| anyhow::anyhow!("{}: {e:#}", device.display()))?;
     let f = cap.format();
     let layout = cap.layout();
@@ -51,7 +59,7 @@ pub fn probe(device: &Path, count: usize, json_out: bool, cfg: &AcquisitionConfi
     let end = Instant::now() + patience;
     let mut samples = Vec::with_capacity(count);
     let mut gaps = SequenceGaps::default();
-    let (mut dropped, mut refused, mut from_dequeue) = (0u64, 0u64, 0u64);
+    let (mut dropped, mut refused, mut from_dequeue, mut ahead) = (0u64, 0u64, 0u64, 0u64);
     let mut luma = vec![0u8; FRAME_WIDTH * FRAME_HEIGHT];
     while samples.len() < count && Instant::now() < end {
         if !cap.wait(Duration::from_millis(50))? {
@@ -68,14 +76,18 @@ pub fn probe(device: &Path, count: usize, json_out: bool, cfg: &AcquisitionConfi
                 }
                 let (acquired_ns, source) =
                     format::acquired_ns(fr.flags, fr.tv_sec, fr.tv_usec, fr.dequeued_ns);
-                if source == TimeSource::Dequeue {
-                    from_dequeue += 1;
+                match source {
+                    TimeSource::Driver => {}
+                    TimeSource::Dequeue => from_dequeue += 1,
+                    TimeSource::DriverAhead => ahead += 1,
                 }
+                // The driver's own stamp, unclamped, for the delivery latency.
+                let stamp_ns = fr.tv_sec * 1_000_000_000 + fr.tv_usec * 1_000;
                 samples.push(Sample {
                     sequence: fr.sequence,
                     acquired_ns,
                     source,
-                    delivery_ns: fr.dequeued_ns.saturating_sub(acquired_ns),
+                    delivery_ns: fr.dequeued_ns as i64 - stamp_ns,
                 });
             })?;
             if got.is_none() {
@@ -86,6 +98,7 @@ pub fn probe(device: &Path, count: usize, json_out: bool, cfg: &AcquisitionConfi
     drop(cap);
     let iv = intervals(&samples);
     let ms = |ns: u64| ns as f64 * 1e-6;
+    let ms_signed = |ns: i64| ns as f64 * 1e-6;
     let measured_fps = match (samples.first(), samples.last()) {
         (Some(a), Some(b)) if samples.len() > 1 && b.acquired_ns > a.acquired_ns => {
             Some((samples.len() - 1) as f64 / ((b.acquired_ns - a.acquired_ns) as f64 * 1e-9))
@@ -97,6 +110,7 @@ pub fn probe(device: &Path, count: usize, json_out: bool, cfg: &AcquisitionConfi
     let delivery = spread(&samples.iter().map(|s| s.delivery_ns).collect::<Vec<_>>());
     let clock = match samples.iter().all(|s| s.source == TimeSource::Driver) {
         true if !samples.is_empty() => "driver CLOCK_MONOTONIC",
+        _ if ahead > 0 && from_dequeue == 0 => "driver CLOCK_MONOTONIC, some ahead of the dequeue (clamped)",
         _ if from_dequeue > 0 => "dequeue time (driver timestamps not CLOCK_MONOTONIC)",
         _ => "none",
     };
@@ -116,11 +130,12 @@ pub fn probe(device: &Path, count: usize, json_out: bool, cfg: &AcquisitionConfi
         "first_sequence": samples.first().map(|s| s.sequence),
         "last_sequence": samples.last().map(|s| s.sequence),
         "interval_ms": jitter.map(|(p50, p99, max)| json!({"p50": ms(p50), "p99": ms(p99), "max": ms(max)})),
-        "delivery_ms": delivery.map(|(p50, p99, max)| json!({"p50": ms(p50), "p99": ms(p99), "max": ms(max)})),
+        "delivery_ms": delivery.map(|(p50, p99, max)| json!({"p50": ms_signed(p50), "p99": ms_signed(p99), "max": ms_signed(max)})),
         "counters": {
             "frames_dropped": dropped,
             "frames_refused": refused,
             "time_from_dequeue": from_dequeue,
+            "time_ahead": ahead,
         },
     });
     if json_out {
@@ -157,9 +172,9 @@ pub fn probe(device: &Path, count: usize, json_out: bool, cfg: &AcquisitionConfi
         if let Some((p50, p99, max)) = delivery {
             println!(
                 "delivery (dequeue - stamp) ms: p50 {:.3} p99 {:.3} max {:.3}",
-                ms(p50),
-                ms(p99),
-                ms(max)
+                ms_signed(p50),
+                ms_signed(p99),
+                ms_signed(max)
             );
         }
         println!("counters: {}", doc["counters"]);
@@ -179,7 +194,7 @@ mod tests {
 
     #[test]
     fn spread_is_nearest_rank() {
-        assert_eq!(spread(&[]), None);
+        assert_eq!(spread::<u64>(&[]), None);
         assert_eq!(spread(&[5]), Some((5, 5, 5)));
         let v: Vec<u64> = (1..=100).collect();
         assert_eq!(spread(&v), Some((50, 99, 100)));
