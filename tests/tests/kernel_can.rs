@@ -615,6 +615,33 @@ fn error_frames_bad_lengths_and_foreign_ids_are_counted_and_never_published() {
     assert!(log.contains("bus-off"), "{log}");
 }
 
+/// Frames the interface has carried (its transmit counter: every frame sent on a vcan, by any
+/// socket), from `ip -s -j link`.
+fn tx_packets(interface: &str) -> u64 {
+    let (ok, text) = sh("ip", &["-s", "-j", "link", "show", "dev", interface]);
+    assert!(ok, "{text}");
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}: {text}"));
+    v[0]["stats64"]["tx"]["packets"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no tx packets in {text}"))
+}
+
+/// The gyro rate while `floods` run, and the bus's frame rate meanwhile.
+fn gyro_during(rig: &mut Rig, interface: &str, floods: &[&[&str]], window: Duration) -> (f64, f64, u64) {
+    let mut running: Vec<Helper> = floods
+        .iter()
+        .map(|a| Helper::spawn("cangen", a, Stdio::null()))
+        .collect();
+    std::thread::sleep(Duration::from_millis(200));
+    let (before, started) = (tx_packets(interface), Instant::now());
+    let (_, hz, worst_ns) = rig.gyro_rate(window);
+    let bus_hz = (tx_packets(interface) - before) as f64 / started.elapsed().as_secs_f64();
+    for f in &mut running {
+        f.stop();
+    }
+    (hz, bus_hz, worst_ns)
+}
+
 #[test]
 fn a_flood_of_foreign_frames_does_not_starve_the_gyro_samples() {
     let Some(interface) = can_if() else { return };
@@ -625,51 +652,49 @@ fn a_flood_of_foreign_frames_does_not_starve_the_gyro_samples() {
             .is_some()
     );
     let window = scaled(Duration::from_secs(2));
+    let (before, started) = (tx_packets(&interface), Instant::now());
     let (_, quiet_hz, _) = rig.gyro_rate(window);
+    let quiet_bus_hz = (tx_packets(&interface) - before) as f64 / started.elapsed().as_secs_f64();
+    let i = interface.as_str();
     // cangen at full speed (-g 0) on ids the robot does not use: an 11-bit one and a 29-bit one.
-    let mut floods = vec![
-        Helper::spawn(
-            "cangen",
-            &[&interface, "-g", "0", "-I", "7F0", "-L", "8"],
-            Stdio::null(),
-        ),
-        Helper::spawn(
-            "cangen",
-            &[&interface, "-g", "0", "-e", "-I", "12345678", "-L", "8"],
-            Stdio::null(),
-        ),
-    ];
-    let mut dump = Helper::spawn("candump", &["-L", &interface], Stdio::piped());
-    std::thread::sleep(Duration::from_millis(200));
-    let started = Instant::now();
-    let (n, flood_hz, worst_ns) = rig.gyro_rate(window);
-    let flood_s = started.elapsed().as_secs_f64();
-    let state = rig.state();
-    for f in &mut floods {
-        f.stop();
-    }
-    dump.stop();
-    let mut text = String::new();
-    if let Some(out) = dump.0.stdout.as_mut() {
-        use std::io::Read;
-        let _ = out.read_to_string(&mut text);
-    }
-    let flood_frames = text
-        .lines()
-        .filter(|l| l.contains(" 7F0#") || l.contains(" 12345678#"))
-        .count();
-    println!(
-        "figure: gyro {quiet_hz:.1} Hz quiet, {flood_hz:.1} Hz ({n} samples) during a cangen -g 0 flood of ~{:.0} foreign frames/s on {interface} (nominal {:.0} Hz; newest stamp age at publish {:.2} ms); acq-can {state:?}",
-        flood_frames as f64 / flood_s,
-        gyro_hz(),
-        worst_ns as f64 / 1e6
+    let (flood_hz, flood_bus_hz, worst_ns) = gyro_during(
+        &mut rig,
+        i,
+        &[
+            &[i, "-g", "0", "-I", "7F0", "-L", "8"],
+            &[i, "-g", "0", "-e", "-I", "12345678", "-L", "8"],
+        ],
+        window,
     );
-    assert!(flood_frames > 100, "the flood did not run: {flood_frames} frames");
+    let state = rig.state();
+    println!(
+        "figure: gyro {quiet_hz:.1} Hz quiet (bus {quiet_bus_hz:.0} frames/s), {flood_hz:.1} Hz during a cangen -g 0 flood of foreign ids (bus {flood_bus_hz:.0} frames/s; nominal {:.0} Hz; stamp age at publish at most {:.2} ms); acq-can {}",
+        gyro_hz(),
+        worst_ns as f64 / 1e6,
+        state.map_or("-", |s| s.name())
+    );
+    assert!(
+        flood_bus_hz > 5.0 * quiet_bus_hz,
+        "the flood did not run: {flood_bus_hz} frames/s"
+    );
     assert!(
         flood_hz >= 0.8 * quiet_hz,
         "{flood_hz} Hz during the flood against {quiet_hz} Hz quiet"
     );
     assert_eq!(rig.counter("can_unknown_id"), 0, "{:?}", rig.counters());
+
+    // The plain `cangen IF -g 0`: random ids, lengths and data, so some frames land on the
+    // robot's own ids (9 of 2048): those are not foreign and reach the decoders, which reject
+    // what does not decode; the gyro samples keep coming.
+    let (random_hz, random_bus_hz, _) = gyro_during(&mut rig, i, &[&[i, "-g", "0"]], window);
+    println!(
+        "figure: gyro {random_hz:.1} Hz during a plain cangen -g 0 (random ids; bus {random_bus_hz:.0} frames/s); counters {:?}",
+        rig.counters()
+    );
+    assert!(
+        random_hz >= 0.5 * quiet_hz,
+        "{random_hz} Hz during the random flood"
+    );
 }
 
 #[test]
