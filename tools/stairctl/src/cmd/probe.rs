@@ -43,7 +43,7 @@ pub struct Args {
         long,
         default_value = "",
         hide_default_value = true,
-        required_unless_present = "interface"
+        value_parser = any_path
     )]
     device: PathBuf,
     /// The CAN interface (probe can).
@@ -58,6 +58,12 @@ pub struct Args {
     /// One JSON document instead of text.
     #[arg(long)]
     json: bool,
+}
+
+/// A path as given, the empty default too (clap's own path parser refuses an empty value; `run`
+/// says which probe needs `--device`).
+fn any_path(s: &str) -> Result<PathBuf, std::convert::Infallible> {
+    Ok(PathBuf::from(s))
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
