@@ -402,13 +402,19 @@ fn a_missing_then_stalled_device_is_reopened_with_the_heartbeat_going_on() {
     );
     println!("node appeared: first frame after {:?}", t0.elapsed());
 
-    // The writer stops: the stream stalls, is reopened with backoff, and comes back.
+    // The writer stops: no frames (DEGRADED), then the stream is taken as stalled and the node
+    // reopened with backoff (v4l2loopback refuses a reader until a writer is back).
     writer.stop();
     assert!(
         eventually(Duration::from_secs(60), || cam
             .heartbeat()
             .is_some_and(|h| h.state == ProcessState::DEGRADED)),
         "degraded while no frames come: {}",
+        cam.counters()
+    );
+    assert!(
+        eventually(Duration::from_secs(60), || cam.counter("device_io") >= 2),
+        "the stalled stream closed and reopened: {}",
         cam.counters()
     );
     let opened = cam.counter("opened");
@@ -424,6 +430,7 @@ fn a_missing_then_stalled_device_is_reopened_with_the_heartbeat_going_on() {
         cam.counters()
     );
     assert!(!back.is_empty(), "frames again after the stall");
+    assert!(cam.counter("opened") > opened, "streaming from a reopened node");
     assert!(
         eventually(Duration::from_secs(30), || cam
             .heartbeat()

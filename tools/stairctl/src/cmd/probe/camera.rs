@@ -2,7 +2,9 @@
 //! as `acq-camera` does (`acquisition::camera::v4l2::Capture`: the same format negotiation, mmap
 //! buffers and checks), capture N frames and report the format, the driver's nominal and the
 //! measured frame rate, the timestamp jitter (intervals between the driver's buffer timestamps:
-//! p50, p99, max), drops (sequence gaps) and the counters the process would carry.
+//! p50, p99, max; the dequeue times' intervals beside them), the delivery latency (dequeue less
+//! stamp: negative for a driver that stamps ahead, as vivid does), drops (sequence gaps) and the
+//! counters the process would carry.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -17,7 +19,10 @@ use shm_types::{FRAME_HEIGHT, FRAME_WIDTH};
 #[derive(Debug, Clone, Copy)]
 struct Sample {
     sequence: u32,
-    acquired_ns: u64,
+    /// The driver's own stamp, unclamped (the dequeue time where it is not CLOCK_MONOTONIC): the
+    /// timestamp jitter is its intervals'.
+    stamp_ns: u64,
+    dequeued_ns: u64,
     source: TimeSource,
     /// Dequeue time less the acquisition time: the driver's delivery latency (negative for a
     /// driver that stamps a frame ahead of delivering it).
@@ -32,12 +37,10 @@ fn spread<T: Ord + Copy>(values: &[T]) -> Option<(T, T, T)> {
     (!v.is_empty()).then(|| (rank(0.50), rank(0.99), v[v.len() - 1]))
 }
 
-/// Intervals between consecutive acquisition times, ns.
-fn intervals(samples: &[Sample]) -> Vec<u64> {
-    samples
-        .windows(2)
-        .map(|w| w[1].acquired_ns.saturating_sub(w[0].acquired_ns))
-        .collect()
+/// Intervals between consecutive times, ns.
+fn intervals(times: impl Iterator<Item = u64>) -> Vec<u64> {
+    let t: Vec<u64> = times.collect();
+    t.windows(2).map(|w| w[1].saturating_sub(w[0])).collect()
 }
 
 /// `rate_hz`: the rate acq-camera asks for (robot.toml), asked for here too.
@@ -74,20 +77,22 @@ pub fn probe(
                     refused += 1;
                     return;
                 }
-                let (acquired_ns, source) =
-                    format::acquired_ns(fr.flags, fr.tv_sec, fr.tv_usec, fr.dequeued_ns);
+                let (_, source) = format::acquired_ns(fr.flags, fr.tv_sec, fr.tv_usec, fr.dequeued_ns);
                 match source {
                     TimeSource::Driver => {}
                     TimeSource::Dequeue => from_dequeue += 1,
                     TimeSource::DriverAhead => ahead += 1,
                 }
-                // The driver's own stamp, unclamped, for the delivery latency.
-                let stamp_ns = fr.tv_sec * 1_000_000_000 + fr.tv_usec * 1_000;
+                let stamp_ns = match source {
+                    TimeSource::Dequeue => fr.dequeued_ns,
+                    _ => (fr.tv_sec * 1_000_000_000 + fr.tv_usec * 1_000) as u64,
+                };
                 samples.push(Sample {
                     sequence: fr.sequence,
-                    acquired_ns,
+                    stamp_ns,
+                    dequeued_ns: fr.dequeued_ns,
                     source,
-                    delivery_ns: fr.dequeued_ns as i64 - stamp_ns,
+                    delivery_ns: fr.dequeued_ns as i64 - stamp_ns as i64,
                 });
             })?;
             if got.is_none() {
@@ -96,17 +101,19 @@ pub fn probe(
         }
     }
     drop(cap);
-    let iv = intervals(&samples);
+    let iv = intervals(samples.iter().map(|s| s.stamp_ns));
+    let dequeue_iv = intervals(samples.iter().map(|s| s.dequeued_ns));
     let ms = |ns: u64| ns as f64 * 1e-6;
     let ms_signed = |ns: i64| ns as f64 * 1e-6;
     let measured_fps = match (samples.first(), samples.last()) {
-        (Some(a), Some(b)) if samples.len() > 1 && b.acquired_ns > a.acquired_ns => {
-            Some((samples.len() - 1) as f64 / ((b.acquired_ns - a.acquired_ns) as f64 * 1e-9))
+        (Some(a), Some(b)) if samples.len() > 1 && b.stamp_ns > a.stamp_ns => {
+            Some((samples.len() - 1) as f64 / ((b.stamp_ns - a.stamp_ns) as f64 * 1e-9))
         }
         _ => None,
     };
     let nominal_fps = nominal.map(|(n, d)| f64::from(d) / f64::from(n));
     let jitter = spread(&iv);
+    let dequeue_jitter = spread(&dequeue_iv);
     let delivery = spread(&samples.iter().map(|s| s.delivery_ns).collect::<Vec<_>>());
     let clock = match samples.iter().all(|s| s.source == TimeSource::Driver) {
         true if !samples.is_empty() => "driver CLOCK_MONOTONIC",
@@ -130,6 +137,7 @@ pub fn probe(
         "first_sequence": samples.first().map(|s| s.sequence),
         "last_sequence": samples.last().map(|s| s.sequence),
         "interval_ms": jitter.map(|(p50, p99, max)| json!({"p50": ms(p50), "p99": ms(p99), "max": ms(max)})),
+        "dequeue_interval_ms": dequeue_jitter.map(|(p50, p99, max)| json!({"p50": ms(p50), "p99": ms(p99), "max": ms(max)})),
         "delivery_ms": delivery.map(|(p50, p99, max)| json!({"p50": ms_signed(p50), "p99": ms_signed(p99), "max": ms_signed(max)})),
         "counters": {
             "frames_dropped": dropped,
@@ -163,7 +171,15 @@ pub fn probe(
         );
         if let Some((p50, p99, max)) = jitter {
             println!(
-                "interval ms: p50 {:.3} p99 {:.3} max {:.3}",
+                "stamp interval ms: p50 {:.3} p99 {:.3} max {:.3}",
+                ms(p50),
+                ms(p99),
+                ms(max)
+            );
+        }
+        if let Some((p50, p99, max)) = dequeue_jitter {
+            println!(
+                "dequeue interval ms: p50 {:.3} p99 {:.3} max {:.3}",
                 ms(p50),
                 ms(p99),
                 ms(max)
@@ -202,13 +218,7 @@ mod tests {
 
     #[test]
     fn intervals_between_stamps() {
-        let s = |t| Sample {
-            sequence: 0,
-            acquired_ns: t,
-            source: TimeSource::Driver,
-            delivery_ns: 0,
-        };
-        assert_eq!(intervals(&[s(10), s(43), s(77)]), vec![33, 34]);
-        assert!(intervals(&[s(1)]).is_empty());
+        assert_eq!(intervals([10, 43, 77].into_iter()), vec![33, 34]);
+        assert!(intervals([1].into_iter()).is_empty());
     }
 }
