@@ -193,7 +193,9 @@ fn publish(
     gaps: &mut SequenceGaps,
     frame: &Frame<'_>,
 ) -> anyhow::Result<bool> {
-    rt.telemetry().cycle_start_ns = frame.dequeued_ns;
+    // The driver's stamps and the dequeue time are machine time; the stack's are world time (the
+    // same at a real-time factor of 1).
+    rt.telemetry().cycle_start_ns = clock::from_machine_ns(frame.dequeued_ns);
     rt.telemetry().samples_in += 1;
     let dropped = gaps.observe(frame.sequence);
     if dropped > 0 {
@@ -219,7 +221,7 @@ fn publish(
             TimeSource::Dequeue => rt.telemetry().count("time_from_dequeue", 1),
             TimeSource::DriverAhead => rt.telemetry().count("time_ahead", 1),
         }
-        publisher.publish(out, Stamp::sensor(acquired))?;
+        publisher.publish(out, Stamp::sensor(clock::from_machine_ns(acquired)))?;
         Ok(true)
     })();
     rt.telemetry().cycle_start_ns = 0;

@@ -199,7 +199,8 @@ pub struct Frame<'a> {
     pub flags: u32,
     pub tv_sec: i64,
     pub tv_usec: i64,
-    /// CLOCK_MONOTONIC when `VIDIOC_DQBUF` returned.
+    /// CLOCK_MONOTONIC when `VIDIOC_DQBUF` returned: machine time, the driver's clock (not the
+    /// runtime's world time, which a real-time factor slows).
     pub dequeued_ns: u64,
 }
 
@@ -392,7 +393,7 @@ impl Capture {
                 })
             };
         }
-        let dequeued_ns = clock::monotonic_ns();
+        let dequeued_ns = clock::machine_monotonic_ns();
         let Some(m) = self.buffers.get(b.index as usize) else {
             return Err(CaptureError::Io {
                 op: "VIDIOC_DQBUF",
