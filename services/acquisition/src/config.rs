@@ -61,6 +61,9 @@ pub struct CanParams {
     /// retried quickly at first without a busy loop of failing opens later.
     pub reopen_backoff_min_ms: u64,
     pub reopen_backoff_max_ms: u64,
+    /// A gyro frame more than this many samples ahead of the previous one is held until the next
+    /// frame follows it (`can::gyro`): a stray frame on the board's id is not published.
+    pub gyro_max_gap: u8,
     pub master_node_id: u8,
     pub master_heartbeat_ms: u64,
     pub drive_heartbeat_ms: u16,
@@ -159,6 +162,7 @@ impl Validate for CanParams {
             "a network interface name of 1 to 15 bytes",
         );
         v.range_int("socketcan_poll_ms", self.socketcan_poll_ms, 1, 20);
+        v.range_int("gyro_max_gap", self.gyro_max_gap, 1, 254);
         v.range_int("reopen_backoff_min_ms", self.reopen_backoff_min_ms, 10, 10_000);
         v.range_int("reopen_backoff_max_ms", self.reopen_backoff_max_ms, 10, 60_000);
         v.ensure(

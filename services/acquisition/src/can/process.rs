@@ -129,7 +129,7 @@ pub fn run(
         gyro_pub: rt.publisher(&topics::GYRO)?,
         feedback_pub: rt.publisher(&topics::MOTOR_FEEDBACK)?,
         master: CanMaster::new(master_params(&cfg.can, robot), now),
-        gyro: GyroDecoder::new(g.can_node_id, g.resolution_deg_s)?,
+        gyro: GyroDecoder::new(g.can_node_id, g.resolution_deg_s)?.with_max_gap(cfg.can.gyro_max_gap),
         limits: GateLimits {
             deadline_ns: deadline.as_nanos() as u64,
             max_speed_m_s: robot.tracks.max_speed_m_s,
@@ -240,7 +240,7 @@ impl CanProcess<'_> {
             }
             match self.gyro.decode(&frame) {
                 Some(Ok(sample)) => self.gyro_pub.send(Stamp::sensor(rx_ns), &sample)?,
-                Some(Err(_)) => self.rt.telemetry().reject("gyro_bad_frame"),
+                Some(Err(e)) => self.rt.telemetry().reject(e.counter()),
                 // Passed the filter but is no frame of ours (the filter and the decoders
                 // disagree, or the simulator's bus delivered it): counted, never published.
                 None => self.rt.telemetry().reject("can_unknown_id"),
