@@ -20,6 +20,9 @@ struct Climb {
     summary: Value,
     dir: PathBuf,
     leftovers: Vec<PathBuf>,
+    /// stairctl's exit code: 0 completed, 1 did not complete (README "Exit codes").
+    code: Option<i32>,
+    stderr: String,
 }
 
 impl Climb {
@@ -73,7 +76,7 @@ fn climb_with(tag: &str, seed: u64, chaos: Option<&str>, extra: &[&str], limit: 
             .arg(config_dir().root().join("chaos").join(plan));
     }
     let i = ns.spawn(cmd);
-    let (out, err, _code) = ns
+    let (out, err, code) = ns
         .wait(i, limit)
         .unwrap_or_else(|| panic!("the climb ends within {limit:?}"));
     let summary: Value = serde_json::from_str(&out)
@@ -83,6 +86,8 @@ fn climb_with(tag: &str, seed: u64, chaos: Option<&str>, extra: &[&str], limit: 
         summary,
         dir,
         leftovers,
+        code,
+        stderr: err,
     }
 }
 
@@ -108,6 +113,7 @@ fn bare_hop_p99_us() -> f64 {
 fn a_clean_climb_completes_within_the_latency_targets_and_writes_its_artifacts() {
     let c = climb("clean", 1, None);
     assert_eq!(c.outcome(), "completed", "{}", c.summary);
+    assert_eq!(c.code, Some(0), "{}", c.stderr);
     assert_eq!(c.f("wall_contacts"), 0.0);
     assert!(c.f("theta_rms_deg") <= 2.0, "{}", c.summary);
     assert!(c.f("ln_dl_dr_rms") <= 0.3, "{}", c.summary);
@@ -278,6 +284,12 @@ fn with_both_heading_sources_lost_the_robot_comes_to_a_controlled_stop() {
         "stopped on the flight, not tipped or off it: {}",
         c.summary
     );
+    assert_eq!(
+        c.code,
+        Some(1),
+        "did not complete: exit 1, summary on stdout: {}",
+        c.stderr
+    );
     assert_eq!(c.f("wall_contacts"), 0.0);
     // The estimator says DEGRADED 2 s after the last heading, the supervisor revokes the permit
     // 1.5 s later: the robot drives at most ~3.5 s on the gyros alone.
@@ -298,6 +310,25 @@ fn with_both_heading_sources_lost_the_robot_comes_to_a_controlled_stop() {
     let log = c.log("supervisor.err.log");
     assert!(log.contains("granted=false"), "the permit was revoked");
     assert_eq!(c.restarts("estimator"), 0, "a blind estimator is not restarted");
+    let _ = std::fs::remove_dir_all(&c.dir);
+}
+
+/// A climb cut short by the simulator's time limit: its summary still comes out on stdout with
+/// `--json`, with the outcome, and stairctl exits 1 (did not complete), not as for an error.
+#[test]
+fn a_climb_that_does_not_complete_prints_its_summary_and_exits_1() {
+    let c = climb_with(
+        "short",
+        1,
+        None,
+        &["--max-time-s", "3", "--no-record"],
+        Duration::from_secs(120),
+    );
+    assert_eq!(c.outcome(), "timed_out", "{}", c.summary);
+    assert_eq!(c.code, Some(1), "{}", c.stderr);
+    let last = c.stderr.lines().last().unwrap_or_default();
+    assert!(last.contains("did not complete: timed_out"), "{}", c.stderr);
+    assert!(c.leftovers.is_empty(), "{:?}", c.leftovers);
     let _ = std::fs::remove_dir_all(&c.dir);
 }
 

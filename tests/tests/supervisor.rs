@@ -280,8 +280,11 @@ fn a_restarted_supervisor_adopts_the_running_set() {
         .ns
         .wait(second, Duration::from_secs(10))
         .expect("refuses and exits");
-    assert_eq!(code, Some(1), "{err}");
+    // Exit 5 ("any other failure", stair_runtime::cli): not a usage or configuration error, so
+    // systemd's Restart= tries again (the other may be gone by then).
+    assert_eq!(code, Some(i32::from(stair_runtime::cli::OTHER_EXIT)), "{err}");
     assert!(err.contains("another supervisor"), "{err}");
+    assert_eq!(err.lines().count(), 1, "one line: {err}");
     let sup = rig.supervisor.take().unwrap();
     rig.ns.signal(sup, libc::SIGKILL);
     rig.ns
@@ -360,6 +363,88 @@ fn a_stopped_and_continued_supervisor_carries_on() {
         .collect();
     assert_eq!(before, after);
     rig.finish();
+}
+
+/// The supervisor speaks systemd's notification protocol to a `$NOTIFY_SOCKET` this test binds (as
+/// systemd would for `Type=notify`): READY=1 once the set is up, STATUS= with the set's state,
+/// WATCHDOG=1 at least twice per `$WATCHDOG_USEC`, fed by its own loop (it stops while the
+/// supervisor is SIGSTOPped, and resumes after SIGCONT), STOPPING=1 on SIGTERM; the children never
+/// see the socket.
+#[test]
+fn the_supervisor_notifies_systemd_ready_status_and_watchdog() {
+    use std::os::unix::net::UnixDatagram;
+    let sock_dir = std::env::temp_dir().join(format!("stair-notify-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&sock_dir);
+    std::fs::create_dir_all(&sock_dir).unwrap();
+    let path = sock_dir.join("notify");
+    let listener = UnixDatagram::bind(&path).unwrap();
+    listener
+        .set_read_timeout(Some(Duration::from_millis(20)))
+        .unwrap();
+    const WATCHDOG_US: u64 = 300_000;
+    let env = vec![
+        ("NOTIFY_SOCKET".to_string(), path.display().to_string()),
+        ("WATCHDOG_USEC".to_string(), WATCHDOG_US.to_string()),
+    ];
+    let mut rig = Rig::start_with_env("supnotify", &set_toml(0, ""), env);
+    // Every datagram, each line with its arrival time.
+    let mut lines: Vec<(std::time::Instant, String)> = Vec::new();
+    let drain = |lines: &mut Vec<(std::time::Instant, String)>, for_: Duration| {
+        let end = std::time::Instant::now() + for_;
+        let mut buf = [0u8; 4096];
+        while std::time::Instant::now() < end {
+            if let Ok(n) = listener.recv(&mut buf) {
+                let now = std::time::Instant::now();
+                for l in String::from_utf8_lossy(&buf[..n]).lines() {
+                    lines.push((now, l.to_string()));
+                }
+            }
+        }
+    };
+    drain(&mut lines, Duration::from_millis(200));
+    rig.wait_chain_up();
+    drain(&mut lines, Duration::from_millis(1200));
+    let text: Vec<&str> = lines.iter().map(|(_, l)| l.as_str()).collect();
+    assert_eq!(text.iter().filter(|l| **l == "READY=1").count(), 1, "{text:?}");
+    assert!(text.contains(&"STATUS=3/3 running, permit granted"), "{text:?}");
+    let feeds: Vec<std::time::Instant> = lines
+        .iter()
+        .filter(|(_, l)| l == "WATCHDOG=1")
+        .map(|(t, _)| *t)
+        .collect();
+    assert!(feeds.len() >= 6, "fed about every 150 ms: {}", feeds.len());
+    let gap = feeds.windows(2).map(|w| w[1] - w[0]).max().unwrap();
+    assert!(gap < Duration::from_micros(WATCHDOG_US), "longest gap {gap:?}");
+
+    // A stopped supervisor's loop does not run, and nothing feeds the watchdog.
+    let sup = rig.supervisor.unwrap();
+    lines.clear();
+    rig.ns.signal(sup, libc::SIGSTOP);
+    drain(&mut lines, Duration::from_millis(600));
+    assert!(!lines.iter().any(|(_, l)| l == "WATCHDOG=1"), "{lines:?}");
+    rig.ns.signal(sup, libc::SIGCONT);
+    drain(&mut lines, Duration::from_millis(400));
+    assert!(
+        lines.iter().any(|(_, l)| l == "WATCHDOG=1"),
+        "fed again: {lines:?}"
+    );
+
+    // No child inherited the socket.
+    for name in SET {
+        let environ = std::fs::read(format!("/proc/{}/environ", rig.pid(name))).unwrap();
+        assert!(
+            !environ
+                .split(|&b| b == 0)
+                .any(|v| v.starts_with(b"NOTIFY_SOCKET=")),
+            "{name} inherited NOTIFY_SOCKET"
+        );
+    }
+    rig.ns.signal(sup, libc::SIGTERM);
+    lines.clear();
+    drain(&mut lines, Duration::from_millis(300));
+    assert!(lines.iter().any(|(_, l)| l == "STOPPING=1"), "{lines:?}");
+    rig.finish();
+    let _ = std::fs::remove_dir_all(&sock_dir);
 }
 
 #[test]

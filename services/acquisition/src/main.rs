@@ -9,7 +9,6 @@ use acquisition::can::{CanBus, IceoryxBus, SocketCanBus};
 use acquisition::config::CanBackend;
 use clap::{Parser, ValueEnum};
 use shm_types::topics;
-use stair_config::ConfigDir;
 use stair_config::robot::RobotModel;
 use stair_runtime::Runtime;
 
@@ -33,8 +32,10 @@ impl Bus {
 }
 
 #[derive(Debug, Parser)]
-#[command(name = "acquisition", about = "Hardware I/O: one process per device bus")]
+#[command(name = "acquisition", version, about = "Hardware I/O: one process per device bus")]
 struct Args {
+    #[command(flatten)]
+    process: stair_runtime::cli::ProcessArgs,
     #[arg(long, value_enum)]
     bus: Bus,
     /// Serial device (laser, tilt) or V4L2 capture node (camera); overrides acquisition.toml.
@@ -46,19 +47,18 @@ struct Args {
 /// Environment variable through which the supervisor names the process.
 const PROCESS_NAME_ENV: &str = "STAIR_PROCESS_NAME";
 
-fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("STAIR_LOG").unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
-    let args = Args::parse();
+fn main() -> std::process::ExitCode {
+    stair_runtime::init_logging();
+    let args: Args = stair_runtime::cli::parse();
+    stair_runtime::cli::report("acquisition", run(args))
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
     let name = std::env::var(PROCESS_NAME_ENV)
         .ok()
         .filter(|n| !n.is_empty())
         .unwrap_or_else(|| format!("acq-{}", args.bus.name()));
-    let dir = ConfigDir::discover(None)?;
+    let dir = args.process.config_dir()?;
     let cfg: AcquisitionConfig = dir.load("acquisition.toml")?;
     let robot: RobotModel = dir.load("robot.toml")?;
     let rt = Runtime::from_config(&name, &dir)?;

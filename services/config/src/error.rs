@@ -22,6 +22,8 @@ pub enum ConfigErrorKind {
     Schema { key: String, reason: String },
     /// Well-formed, but values are out of range or inconsistent.
     Invalid(Vec<Violation>),
+    /// No configuration directory in any of these places.
+    NotFound { looked: Vec<PathBuf> },
 }
 
 impl ConfigError {
@@ -54,6 +56,13 @@ impl ConfigError {
         }
     }
 
+    pub(crate) fn not_found(looked: Vec<PathBuf>) -> Self {
+        Self {
+            file: PathBuf::new(),
+            kind: ConfigErrorKind::NotFound { looked },
+        }
+    }
+
     pub(crate) fn invalid(file: &Path, violations: Vec<Violation>) -> Self {
         Self {
             file: file.to_path_buf(),
@@ -68,12 +77,22 @@ impl ConfigError {
             ConfigErrorKind::Syntax { reason } => vec![(".".into(), reason.clone())],
             ConfigErrorKind::Schema { key, reason } => vec![(key.clone(), reason.clone())],
             ConfigErrorKind::Invalid(v) => v.iter().map(|v| (v.key.clone(), v.reason.clone())).collect(),
+            ConfigErrorKind::NotFound { .. } => vec![(".".into(), self.to_string())],
         }
     }
 }
 
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if let ConfigErrorKind::NotFound { looked } = &self.kind {
+            let places: Vec<String> = looked.iter().map(|p| p.display().to_string()).collect();
+            return write!(
+                f,
+                "no configuration directory (one with robot.toml) in {}; pass --config DIR or set {}",
+                places.join(", "),
+                crate::locate::CONFIG_DIR_ENV
+            );
+        }
         let file = self.file.display();
         for (i, (key, reason)) in self.problems().iter().enumerate() {
             if i > 0 {

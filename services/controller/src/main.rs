@@ -18,7 +18,6 @@ use shm_types::{
     AttitudeEstimate, ControlMode, EstimatorStatus, Header, LaserWalls, Message, ObservationStatus,
     ProcessState, TrackCommand, VisionEdges, topics,
 };
-use stair_config::ConfigDir;
 use stair_config::robot::RobotModel;
 use stair_runtime::lifecycle::{LifecycleEndpoint, process_name};
 use stair_runtime::{Flow, Runtime, Stamp, Wake, clock};
@@ -27,9 +26,26 @@ fn secs(ns: u64) -> f64 {
     ns as f64 * 1e-9
 }
 
-fn main() -> anyhow::Result<()> {
+/// Command line of the `controller` binary (the supervisor passes `--config DIR`).
+#[derive(Debug, clap::Parser)]
+#[command(
+    name = "controller",
+    version,
+    about = "Heading, centering and the climb sequence: the only publisher of track commands"
+)]
+struct Cli {
+    #[command(flatten)]
+    process: stair_runtime::cli::ProcessArgs,
+}
+
+fn main() -> std::process::ExitCode {
     stair_runtime::init_logging();
-    let dir = ConfigDir::discover(None)?;
+    let cli: Cli = stair_runtime::cli::parse();
+    stair_runtime::cli::report("controller", run(&cli))
+}
+
+fn run(cli: &Cli) -> anyhow::Result<()> {
+    let dir = cli.process.config_dir()?;
     let robot: RobotModel = dir.load("robot.toml")?;
     let params: ControllerParams = dir.load("controller.toml")?;
     let mut control = Controller::new(&robot, &params)?;

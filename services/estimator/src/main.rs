@@ -13,7 +13,6 @@ use estimator::{
     JplQuat, SensorLimits, Status, TiltMeasurement, TiltObservation,
 };
 use shm_types::{EstimatorCheckpoint, EstimatorStatus, GyroSample, Message, ProcessState, topics};
-use stair_config::ConfigDir;
 use stair_config::robot::RobotModel;
 use stair_runtime::checkpoint::CheckpointStore;
 use stair_runtime::lifecycle::{LifecycleEndpoint, process_name};
@@ -23,9 +22,26 @@ fn secs(ns: u64) -> f64 {
     ns as f64 * 1e-9
 }
 
-fn main() -> anyhow::Result<()> {
+/// Command line of the `estimator` binary (the supervisor passes `--config DIR`).
+#[derive(Debug, clap::Parser)]
+#[command(
+    name = "estimator",
+    version,
+    about = "The attitude Kalman filter: gyros, tilt and headings in, the attitude estimate out"
+)]
+struct Cli {
+    #[command(flatten)]
+    process: stair_runtime::cli::ProcessArgs,
+}
+
+fn main() -> std::process::ExitCode {
     stair_runtime::init_logging();
-    let dir = ConfigDir::discover(None)?;
+    let cli: Cli = stair_runtime::cli::parse();
+    stair_runtime::cli::report("estimator", run(&cli))
+}
+
+fn run(cli: &Cli) -> anyhow::Result<()> {
+    let dir = cli.process.config_dir()?;
     let robot: RobotModel = dir.load("robot.toml")?;
     let params: EstimatorParams = dir.load("estimator.toml")?;
     let settings = FilterSettings::new(&params, SensorLimits::from_robot(&robot));

@@ -11,16 +11,32 @@ use perception::PerceptionParams;
 use perception::laser::{LaserOutcome, ScanGeometry, WallExtractor};
 use perception::vision::{CameraModel, StairEdgeDetector, VisionOutcome};
 use shm_types::{CameraFrame, LaserScan, Message, ObservationStatus, ProcessState, topics};
-use stair_config::ConfigDir;
 use stair_config::robot::RobotModel;
 use stair_runtime::{Flow, Runtime, Stamp, Wake, lifecycle::process_name};
 
 /// A sensor silent for this long makes the process report itself degraded.
 const SENSOR_DEADLINE: Duration = Duration::from_millis(500);
 
-fn main() -> anyhow::Result<()> {
+/// Command line of the `perception` binary (the supervisor passes `--config DIR`).
+#[derive(Debug, clap::Parser)]
+#[command(
+    name = "perception",
+    version,
+    about = "Laser walls and vision stair edges: scans and frames in, heading and centre observations out"
+)]
+struct Cli {
+    #[command(flatten)]
+    process: stair_runtime::cli::ProcessArgs,
+}
+
+fn main() -> std::process::ExitCode {
     stair_runtime::init_logging();
-    let dir = ConfigDir::discover(None)?;
+    let cli: Cli = stair_runtime::cli::parse();
+    stair_runtime::cli::report("perception", run(&cli))
+}
+
+fn run(cli: &Cli) -> anyhow::Result<()> {
+    let dir = cli.process.config_dir()?;
     let robot: RobotModel = dir.load("robot.toml")?;
     let params: PerceptionParams = dir.load(PerceptionParams::FILE)?;
     let rt = Runtime::from_config(&process_name("perception"), &dir)?;

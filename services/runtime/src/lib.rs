@@ -13,6 +13,7 @@
 //! - clean shutdown on SIGINT/SIGTERM (iceoryx2's signal handling ends the WaitSet).
 
 pub mod checkpoint;
+pub mod cli;
 pub mod clock;
 mod error;
 pub mod event_loop;
@@ -31,12 +32,28 @@ pub use port::{Input, Loan, Publisher, Received, Stamp, Subscriber};
 pub use runtime::{Runtime, RuntimeOptions};
 pub use telemetry::{HistogramId, LatencySummary, Telemetry};
 
-/// Log to stderr with the filter in `$STAIR_LOG` (tracing syntax, default `info`), the same way in
-/// every process so the supervisor's captured output reads alike.
+/// Environment variable with the log filter (`tracing` syntax, e.g. `info` or `warn,estimator=debug`).
+pub const LOG_ENV: &str = "STAIR_LOG";
+/// The level every binary logs at when `$STAIR_LOG` is unset: warnings and errors only, so a
+/// healthy set's journal holds what needs a person's attention and nothing else.
+pub const DEFAULT_LOG: &str = "warn";
+
+/// Log to stderr with the filter in `$STAIR_LOG` (default [`DEFAULT_LOG`]), the same way in every
+/// binary so the supervisor's captured output and the journal read alike. ANSI colour only when
+/// stderr is a terminal: under systemd or the supervisor it is a pipe or the journal, where escape
+/// codes are noise. A filter that does not parse is reported in one line and the default used.
 pub fn init_logging() {
-    let filter = tracing_subscriber::EnvFilter::try_from_env("STAIR_LOG").unwrap_or_else(|_| "info".into());
+    use std::io::IsTerminal;
+    let filter = match std::env::var(LOG_ENV) {
+        Ok(text) => tracing_subscriber::EnvFilter::try_new(&text).unwrap_or_else(|e| {
+            eprintln!("{LOG_ENV}={text:?} is not a log filter ({e}); logging at {DEFAULT_LOG}");
+            DEFAULT_LOG.into()
+        }),
+        Err(_) => DEFAULT_LOG.into(),
+    };
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .try_init();
 }

@@ -15,6 +15,7 @@
 pub mod chain;
 mod events;
 pub mod managed;
+pub mod notify;
 pub mod permit;
 pub mod restart;
 mod set;

@@ -187,6 +187,11 @@ impl Supervisor {
         self.procs[id.0].managed.as_ref().map(ManagedLifecycle::observed)
     }
 
+    /// The set has a drive chain (estimator, controller) and so a drive permit.
+    pub fn has_drive_chain(&self) -> bool {
+        self.chain.is_some()
+    }
+
     pub fn permit_granted(&self) -> bool {
         self.chain.as_ref().is_some_and(|c| c.permit.is_granted())
     }

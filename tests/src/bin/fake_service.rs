@@ -6,13 +6,13 @@
 //!   ACTIVE from the start;
 //! - `--attitude`: publishes an attitude every 10 ms, status OK once it has been active for
 //!   `--ok-after-ms`, INVALID while inactive (a fake estimator);
-//! - `--exit-after-ms N --exit-code C`: exits by itself (a crashing or finishing process).
+//! - `--exit-after-ms N --exit-code C`: exits by itself (a crashing or finishing process);
+//! - `--config DIR`, as the supervisor passes every child.
 
 use std::time::{Duration, Instant};
 
 use clap::Parser;
 use shm_types::{AttitudeEstimate, EstimatorStatus, LifecycleCommand, Message, ProcessState, topics};
-use stair_config::ConfigDir;
 use stair_runtime::{Flow, Input, LifecycleEndpoint, Runtime, Stamp, Transition, Wake, clock};
 
 #[derive(Debug, Parser)]
@@ -27,13 +27,16 @@ struct Args {
     exit_after_ms: u64,
     #[arg(long, default_value_t = 0)]
     exit_code: i32,
+    /// What the supervisor passes every child, as to the set's own processes.
+    #[command(flatten)]
+    process: stair_runtime::cli::ProcessArgs,
 }
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     let name = stair_runtime::process_name("fake");
     let code = {
-        let rt = Runtime::from_config(&name, &ConfigDir::discover(None)?)?;
+        let rt = Runtime::from_config(&name, &args.process.config_dir()?)?;
         serve(&rt, &args)?
     };
     std::process::exit(code)

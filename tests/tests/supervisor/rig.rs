@@ -145,6 +145,8 @@ pub struct Rig {
     pub supervisor: Option<usize>,
     pub dir: PathBuf,
     pub log: PathBuf,
+    /// Extra environment of every supervisor this rig starts.
+    pub env: Vec<(String, String)>,
     // Last: dropping it kills what is left and removes the namespace's shared memory.
     pub ns: Namespace,
 }
@@ -152,6 +154,11 @@ pub struct Rig {
 impl Rig {
     /// Start a supervisor over `processes_toml` and wait until it heartbeats.
     pub fn start(tag: &str, processes_toml: &str) -> Self {
+        Self::start_with_env(tag, processes_toml, Vec::new())
+    }
+
+    /// [`Rig::start`] with extra environment for the supervisor.
+    pub fn start_with_env(tag: &str, processes_toml: &str, env: Vec<(String, String)>) -> Self {
         let ns = Namespace::new(tag);
         let dir = std::env::temp_dir().join(format!("stair-sup-{}", ns.prefix()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -169,6 +176,7 @@ impl Rig {
             supervisor: None,
             dir,
             log,
+            env,
             ns,
         };
         rig.start_supervisor();
@@ -199,6 +207,7 @@ impl Rig {
         let mut cmd = self.ns.command(SUPERVISOR);
         cmd.env("STAIR_CONFIG_DIR", &self.dir)
             .env("STAIR_LOG", "info")
+            .envs(self.env.iter().map(|(k, v)| (k, v)))
             .stdout(log.try_clone().unwrap())
             .stderr(log);
         self.supervisor = Some(self.ns.spawn(cmd));

@@ -4,10 +4,11 @@
 //! numbers it prints come from the same code the processes run.
 
 mod cmd;
+mod exit;
 
-use clap::Parser;
+use std::process::ExitCode;
 
-#[derive(Debug, Parser)]
+#[derive(Debug, clap::Parser)]
 #[command(
     name = "stairctl",
     version,
@@ -18,13 +19,9 @@ struct Cli {
     command: cmd::Command,
 }
 
-fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("STAIR_LOG").unwrap_or_else(|_| "warn".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
-    let cli = Cli::parse();
-    cmd::run(cli.command)
+/// Exit codes: see [`exit`] and the README's table.
+fn main() -> ExitCode {
+    stair_runtime::init_logging();
+    let cli: Cli = stair_runtime::cli::parse();
+    exit::report(cmd::run(cli.command))
 }

@@ -21,7 +21,11 @@ use stairsim::{Outcome, Scenario};
 const STARTUP_ALLOWANCE_S: f64 = 30.0;
 
 #[derive(Debug, Parser)]
-#[command(about = "The simulated robot and staircase in real time, for the production process set")]
+#[command(
+    name = "stairsim",
+    version,
+    about = "The simulated robot and staircase in real time, for the production process set"
+)]
 struct Args {
     /// Configuration directory (default: $STAIR_CONFIG_DIR or the nearest config/).
     #[arg(long)]
@@ -102,13 +106,14 @@ fn run(args: &Args) -> anyhow::Result<Outcome> {
 
 fn main() -> ExitCode {
     stair_runtime::init_logging();
-    let args = Args::parse();
+    let args: Args = stair_runtime::cli::parse();
+    // Exit codes as every binary's (stair_runtime::cli): 1 the climb did not reach the top.
     match run(&args) {
         Ok(Outcome::ReachedTop) => ExitCode::SUCCESS,
-        Ok(_) => ExitCode::from(1),
+        Ok(_) => ExitCode::from(stair_runtime::cli::NOT_COMPLETED_EXIT),
         Err(e) => {
             eprintln!("stairsim: {e:#}");
-            ExitCode::from(2)
+            ExitCode::from(stair_runtime::cli::exit_code(&e))
         }
     }
 }

@@ -10,13 +10,11 @@ pub mod procs;
 mod step;
 mod wait_loop;
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::Context;
-use clap::Parser;
 use shm_types::ProcessState;
 use stair_config::ConfigDir;
 use stair_config::ipc::IpcConfig;
@@ -33,11 +31,17 @@ pub const NAME: &str = "supervisor";
 pub const SIM_ENV: &str = "STAIR_SIM";
 
 /// Command line of the `supervisor` binary.
-#[derive(Debug, Parser)]
-#[command(name = "supervisor", about = "Start and watch the stair-climbing process set")]
+#[derive(Debug, clap::Parser)]
+#[command(
+    name = "supervisor",
+    version,
+    about = "Start and watch the stair-climbing process set"
+)]
 pub struct Args {
-    /// Configuration directory (default: $STAIR_CONFIG_DIR, else the nearest config/).
-    #[arg(long)]
+    /// Configuration directory [default: $STAIR_CONFIG_DIR, else the nearest config/ above the
+    /// current directory, else /etc/stair]; every child is started with `--config` and this
+    /// directory.
+    #[arg(long, value_name = "DIR")]
     pub config: Option<PathBuf>,
     /// The set runs against the simulator: every process gets STAIR_SIM=1 (also set by
     /// STAIR_SIM=1 in the supervisor's own environment).
@@ -47,20 +51,9 @@ pub struct Args {
 
 /// Entry point of the `supervisor` binary.
 pub fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("STAIR_LOG").unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal())
-        .init();
-    match run(Args::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            tracing::error!("{e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    stair_runtime::init_logging();
+    let args: Args = stair_runtime::cli::parse();
+    stair_runtime::cli::report(NAME, run(args))
 }
 
 /// Supervise the set until SIGINT/SIGTERM, then stop it.
@@ -108,9 +101,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 
     let tick = Duration::from_millis(set.supervisor.tick_period_ms);
+    let mut notifier = crate::notify::Notifier::from_env();
     wait_loop::run_until_terminated(&rt, &[&ports.heartbeats, &ports.responses], tick, |timer| {
-        shell.step(&rt, &ports, timer)
+        shell.step(&rt, &ports, timer);
+        // On the tick: the watchdog is fed by the loop itself, so a hung loop starves it. Machine
+        // time: systemd's interval does not scale with a simulation's real-time factor.
+        if timer {
+            notifier.update(clock::machine_monotonic_ns(), &shell.core);
+        }
     })?;
+    notifier.stopping();
     info!("termination requested: stopping the set");
     shell.shutdown(&rt, &ports, Duration::from_millis(set.supervisor.stop_timeout_ms));
     info!("set stopped");

@@ -37,9 +37,13 @@ fn is_executable(p: &Path) -> bool {
 /// Start `exe` with `args` and `env`, in a process group of its own (a Ctrl-C meant for the
 /// supervisor does not reach it, and it outlives the supervisor). Returns its pid; the child is
 /// reaped later with [`reap`].
-pub fn spawn(exe: &Path, args: &[String], env: &[(&str, &str)]) -> io::Result<u32> {
+pub fn spawn(exe: &Path, args: &[&str], env: &[(&str, &str)]) -> io::Result<u32> {
     let mut cmd = Command::new(exe);
     cmd.args(args).stdin(Stdio::null()).process_group(0);
+    // systemd's notification socket is the supervisor's, not its children's.
+    for k in crate::notify::NOTIFY_ENV {
+        cmd.env_remove(k);
+    }
     for (k, v) in env {
         cmd.env(k, v);
     }

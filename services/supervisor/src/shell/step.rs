@@ -263,7 +263,15 @@ impl Shell {
         if self.env.sim {
             env.push((super::SIM_ENV, "1"));
         }
-        match procs::spawn(&exe, &spec.args, &env) {
+        // The set's configuration directory explicitly, after the process's own arguments (the
+        // environment carries it too, for anything a child runs in turn).
+        let args: Vec<&str> = spec
+            .args
+            .iter()
+            .map(String::as_str)
+            .chain(["--config", self.env.config_dir.as_str()])
+            .collect();
+        match procs::spawn(&exe, &args, &env) {
             Ok(pid) => {
                 info!(process = spec.name, pid, exe = %exe.display(), "started");
                 self.children.insert(pid, id);

@@ -30,6 +30,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "processes.toml",
         dir.load::<ProcessSet>("processes.toml").map(drop),
     );
-    anyhow::ensure!(failed == 0, "{failed} configuration file(s) refused");
+    if failed > 0 {
+        return Err(crate::exit::config_refused(format!(
+            "{failed} configuration file(s) refused"
+        )));
+    }
     Ok(())
 }

@@ -155,7 +155,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         schedule.len() - records.len(),
         schedule.len()
     );
-    anyhow::ensure!(failed == 0, "{failed} events failed");
+    if failed > 0 {
+        return Err(crate::exit::not_completed(format!("{failed} events failed")));
+    }
     Ok(())
 }
 

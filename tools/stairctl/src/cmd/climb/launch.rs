@@ -185,6 +185,7 @@ impl Launched {
         let env = |c: &mut Command| {
             c.env(PREFIX_ENV, prefix)
                 .env("STAIR_CONFIG_DIR", config.root())
+                .env(stair_runtime::LOG_ENV, run_log_filter())
                 .env("STAIR_SIM", "1")
                 .envs(clock::child_env())
                 .stdin(Stdio::null());
@@ -295,6 +296,13 @@ fn terminate(child: &mut Child, timeout: Duration) {
     let _ = child.wait();
 }
 
+/// The log filter of the run's simulator and set: `$STAIR_LOG` if set, else `info` (not the
+/// binaries' default `warn`): their logs are the run directory's record of what happened (permits,
+/// restarts, adoptions), read after the climb.
+fn run_log_filter() -> String {
+    std::env::var(stair_runtime::LOG_ENV).unwrap_or_else(|_| "info".into())
+}
+
 /// Start one more supervisor in the run's namespace (a chaos plan that killed the first).
 pub fn restart_supervisor(config: &ConfigDir, prefix: &str, log_dir: &Path, n: u32) -> anyhow::Result<Child> {
     let out = std::fs::File::create(log_dir.join(format!("supervisor.{n}.log")))?;
@@ -303,6 +311,7 @@ pub fn restart_supervisor(config: &ConfigDir, prefix: &str, log_dir: &Path, n: u
         .arg("--sim")
         .env(PREFIX_ENV, prefix)
         .env("STAIR_CONFIG_DIR", config.root())
+        .env(stair_runtime::LOG_ENV, run_log_filter())
         .env("STAIR_SIM", "1")
         .envs(clock::child_env())
         .stdin(Stdio::null())

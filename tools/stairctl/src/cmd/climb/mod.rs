@@ -314,13 +314,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         println!("run directory: {}", run_dir.display());
     }
+    // The outcome before the plots: a climb that did not complete says so (exit 1) even if its
+    // plots also failed; the summary is on stdout already, with `--json` too.
+    if summary.outcome != "completed" {
+        return Err(crate::exit::not_completed(format!(
+            "the climb did not complete: {} (see {}/logs)",
+            summary.outcome,
+            run_dir.display()
+        )));
+    }
     plots?;
-    anyhow::ensure!(
-        summary.outcome == "completed",
-        "the climb did not complete: {} (see {}/logs)",
-        summary.outcome,
-        run_dir.display()
-    );
     Ok(())
 }
 

@@ -1,0 +1,138 @@
+//! stairctl's exit codes (README "Exit codes"), each from the command a person would type, and the
+//! one line on stderr that names what is wrong. Nothing here reaches a running set: every case fails
+//! before a node exists, or its node is refused.
+
+use std::os::unix::fs::PermissionsExt;
+use std::os::unix::process::CommandExt;
+use std::path::Path;
+use std::process::{Command, Output};
+
+use stair_config::ipc::PREFIX_ENV;
+use stair_config::locate::CONFIG_DIR_ENV;
+
+const STAIRCTL: &str = env!("CARGO_BIN_EXE_stairctl");
+
+fn stairctl(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(STAIRCTL);
+    c.args(args)
+        .env_remove(CONFIG_DIR_ENV)
+        // A namespace of this test's own: nothing it opens can meet another run's.
+        .env(PREFIX_ENV, format!("tx{}_", std::process::id()));
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("stairctl runs")
+}
+
+/// A copy of the project's configuration files in a temporary directory.
+fn config_copy() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
+    for f in ["robot.toml", "ipc.toml", "processes.toml"] {
+        std::fs::copy(src.join(f), dir.path().join(f)).unwrap();
+    }
+    std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
+    dir
+}
+
+/// The code and stderr, with the checks every failure shares: no panic, one line (a
+/// configuration error may list several problems, one line each), naming `what`.
+fn failed(out: &Output, code: i32, what: &str) -> String {
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(code), "stderr: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(err.lines().count(), 1, "one line: {err}");
+    assert!(err.contains(what), "names {what:?}: {err}");
+    err
+}
+
+#[test]
+fn an_unknown_flag_is_a_usage_error() {
+    let out = stairctl(&["status", "--bogus"], &[]);
+    failed(&out, 2, "--bogus");
+    let out = stairctl(&["no-such-command"], &[]);
+    failed(&out, 2, "no-such-command");
+}
+
+#[test]
+fn help_and_version_succeed() {
+    let out = stairctl(&["--version"], &[]);
+    assert_eq!(out.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&out.stdout).starts_with("stairctl "));
+    let out = stairctl(&["status", "--help"], &[]);
+    assert_eq!(out.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("--config"));
+}
+
+#[test]
+fn a_missing_configuration_directory_is_a_configuration_error() {
+    let out = stairctl(&["status", "--config", "/nonexistent/stair"], &[]);
+    failed(&out, 3, "/nonexistent/stair");
+    let out = stairctl(&["check-config"], &[(CONFIG_DIR_ENV, "/nonexistent/env")]);
+    failed(&out, 3, "/nonexistent/env");
+}
+
+#[test]
+fn a_refused_file_is_a_configuration_error() {
+    let dir = config_copy();
+    let robot = dir.path().join("robot.toml");
+    let text = std::fs::read_to_string(&robot).unwrap();
+    std::fs::write(&robot, text.replacen("mass_kg", "mas_kg", 1)).unwrap();
+    let out = stairctl(&["check-config", "--config", dir.path().to_str().unwrap()], &[]);
+    assert_eq!(out.status.code(), Some(3));
+    let report = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        report.contains("robot.toml: body.mas_kg: unknown field"),
+        "{report}"
+    );
+    failed(&out, 3, "refused");
+}
+
+#[test]
+fn an_unreadable_file_is_a_configuration_error() {
+    let dir = config_copy();
+    let ipc = dir.path().join("ipc.toml");
+    std::fs::set_permissions(&ipc, std::fs::Permissions::from_mode(0o000)).unwrap();
+    let mut c = Command::new(STAIRCTL);
+    c.args(["status", "--config"])
+        .arg(dir.path())
+        .env(PREFIX_ENV, "txperm_");
+    // SAFETY: getuid has no preconditions.
+    if unsafe { libc::getuid() } == 0 {
+        // root reads any file: run as `nobody` so the permission is what it is for the robot user.
+        c.uid(65534).gid(65534);
+    }
+    let out = c.output().unwrap();
+    let err = failed(&out, 3, "ipc.toml");
+    assert!(err.contains("ermission denied"), "{err}");
+}
+
+#[test]
+fn a_prefix_iceoryx2_rejects_is_a_configuration_error() {
+    for bad in ["a/b", "with space", "", "x".repeat(40).as_str()] {
+        let out = stairctl(&["status"], &[(PREFIX_ENV, bad)]);
+        failed(&out, 3, "STAIR_IPC_PREFIX");
+    }
+}
+
+#[test]
+fn an_ipc_setup_failure_is_a_runtime_error() {
+    // iceoryx2 cannot create its root below a character device.
+    let dir = config_copy();
+    let ipc = dir.path().join("ipc.toml");
+    let text = std::fs::read_to_string(&ipc).unwrap();
+    let text: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("root_path") {
+                "root_path = \"/dev/null/iceoryx2/\"".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(&ipc, text).unwrap();
+    let out = stairctl(&["status", "--config", dir.path().to_str().unwrap()], &[]);
+    failed(&out, 4, "iceoryx2 node");
+}
