@@ -19,6 +19,11 @@ struct Cli {
     command: cmd::Command,
 }
 
+/// The CLI's definition, for what is generated from it (completions, man pages).
+pub(crate) fn cli_command() -> clap::Command {
+    <Cli as clap::CommandFactory>::command()
+}
+
 /// Exit codes: see [`exit`] and the README's table.
 fn main() -> ExitCode {
     stair_runtime::init_logging();

@@ -34,6 +34,8 @@ pub enum Command {
     Record(record::Args),
     /// PNG plots of a climb's run directory: heading, centring, latency.
     Plot(plot::Args),
+    /// Shell completions (bash, zsh, fish) and man pages, from this CLI's own definition.
+    Completions(completions::Args),
 }
 
 pub fn run(command: Command) -> anyhow::Result<()> {
@@ -51,6 +53,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Chaos(a) => chaos::run(a),
         Command::Record(a) => record::run(a),
         Command::Plot(a) => plot::run(a),
+        Command::Completions(a) => completions::run(a),
     }
 }
 
@@ -58,6 +61,7 @@ mod bench;
 mod chaos;
 mod check_config;
 mod climb;
+mod completions;
 mod eval;
 mod fault;
 mod latency;
