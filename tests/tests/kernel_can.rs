@@ -350,21 +350,27 @@ impl Rig {
         while self.gyro.receive().unwrap().is_some() {}
     }
 
-    /// Gyro samples received over `window` (machine time): how many, per second, and the largest
-    /// publish-minus-acquired time (how old the kernel's receive stamp was when published), ns.
-    fn gyro_rate(&mut self, window: Duration) -> (u64, f64, u64) {
+    /// Gyro samples received over `window` (machine time): how many, per second, the largest
+    /// publish-minus-acquired time (how old the kernel's receive stamp was when published, ns),
+    /// and the board's frames missing between them (gaps in its sequence counter: frames the
+    /// board sent that acq-can did not publish).
+    fn gyro_rate(&mut self, window: Duration) -> (u64, f64, u64, u64) {
         self.drain_gyro();
         let start = Instant::now();
-        let (mut n, mut worst) = (0u64, 0u64);
+        let (mut n, mut worst, mut missing, mut prev) = (0u64, 0u64, 0u64, None::<u32>);
         while start.elapsed() < window {
             while let Some(s) = self.gyro.receive().unwrap() {
                 let h = s.header();
                 n += 1;
                 worst = worst.max(h.published_ns.saturating_sub(h.acquired_ns));
+                if let Some(p) = prev {
+                    missing += u64::from((s.board_seq.wrapping_sub(p).wrapping_sub(1)) & 0xFF);
+                }
+                prev = Some(s.board_seq);
             }
             std::thread::sleep(Duration::from_millis(1));
         }
-        (n, n as f64 / start.elapsed().as_secs_f64(), worst)
+        (n, n as f64 / start.elapsed().as_secs_f64(), worst, missing)
     }
 
     /// acq-can's stderr so far: stops it first.
@@ -412,7 +418,7 @@ fn acq_can_enables_the_drives_over_the_kernel_and_stamps_gyro_samples_with_the_k
         "the drives never followed the command: {:?}",
         devices.motors()
     );
-    let (n, hz, worst_ns) = rig.gyro_rate(scaled(Duration::from_secs(2)));
+    let (n, hz, worst_ns, _) = rig.gyro_rate(scaled(Duration::from_secs(2)));
     println!(
         "figure: gyro over {interface}: {n} samples, {hz:.1} Hz (nominal {:.0}), publish - kernel stamp at most {:.2} ms",
         gyro_hz(),
@@ -626,20 +632,21 @@ fn tx_packets(interface: &str) -> u64 {
         .unwrap_or_else(|| panic!("no tx packets in {text}"))
 }
 
-/// The gyro rate while `floods` run, and the bus's frame rate meanwhile.
-fn gyro_during(rig: &mut Rig, interface: &str, floods: &[&[&str]], window: Duration) -> (f64, f64, u64) {
+/// The gyro rate while `floods` run, the bus's frame rate meanwhile, the largest stamp age at
+/// publication and the board's frames not published.
+fn gyro_during(rig: &mut Rig, interface: &str, floods: &[&[&str]], window: Duration) -> (f64, f64, u64, u64) {
     let mut running: Vec<Helper> = floods
         .iter()
         .map(|a| Helper::spawn("cangen", a, Stdio::null()))
         .collect();
     std::thread::sleep(Duration::from_millis(200));
     let (before, started) = (tx_packets(interface), Instant::now());
-    let (_, hz, worst_ns) = rig.gyro_rate(window);
+    let (_, hz, worst_ns, missing) = rig.gyro_rate(window);
     let bus_hz = (tx_packets(interface) - before) as f64 / started.elapsed().as_secs_f64();
     for f in &mut running {
         f.stop();
     }
-    (hz, bus_hz, worst_ns)
+    (hz, bus_hz, worst_ns, missing)
 }
 
 #[test]
@@ -653,11 +660,11 @@ fn a_flood_of_foreign_frames_does_not_starve_the_gyro_samples() {
     );
     let window = scaled(Duration::from_secs(2));
     let (before, started) = (tx_packets(&interface), Instant::now());
-    let (_, quiet_hz, _) = rig.gyro_rate(window);
+    let (_, quiet_hz, _, _) = rig.gyro_rate(window);
     let quiet_bus_hz = (tx_packets(&interface) - before) as f64 / started.elapsed().as_secs_f64();
     let i = interface.as_str();
     // cangen at full speed (-g 0) on ids the robot does not use: an 11-bit one and a 29-bit one.
-    let (flood_hz, flood_bus_hz, worst_ns) = gyro_during(
+    let (flood_hz, flood_bus_hz, worst_ns, missing) = gyro_during(
         &mut rig,
         i,
         &[
@@ -668,7 +675,7 @@ fn a_flood_of_foreign_frames_does_not_starve_the_gyro_samples() {
     );
     let state = rig.state();
     println!(
-        "figure: gyro {quiet_hz:.1} Hz quiet (bus {quiet_bus_hz:.0} frames/s), {flood_hz:.1} Hz during a cangen -g 0 flood of foreign ids (bus {flood_bus_hz:.0} frames/s; nominal {:.0} Hz; stamp age at publish at most {:.2} ms); acq-can {}",
+        "figure: gyro {quiet_hz:.1} Hz quiet (bus {quiet_bus_hz:.0} frames/s), {flood_hz:.1} Hz during a cangen -g 0 flood of foreign ids (bus {flood_bus_hz:.0} frames/s; nominal {:.0} Hz; board frames not published {missing}; stamp age at publish at most {:.2} ms); acq-can {}",
         gyro_hz(),
         worst_ns as f64 / 1e6,
         state.map_or("-", |s| s.name())
@@ -677,8 +684,16 @@ fn a_flood_of_foreign_frames_does_not_starve_the_gyro_samples() {
         flood_bus_hz > 5.0 * quiet_bus_hz,
         "the flood did not run: {flood_bus_hz} frames/s"
     );
+    // Every frame the board sent was published: the filter kept the flood out of acq-can's queue.
+    // The rate itself may drop on an emulated two-CPU guest, where the flooders take CPU from
+    // the simulated board (software here, its own hardware on the robot): hence a loose bound.
+    let published = flood_hz * window.as_secs_f64();
     assert!(
-        flood_hz >= 0.8 * quiet_hz,
+        (missing as f64) <= 0.01 * published + 1.0,
+        "{missing} board frames not published of ~{published:.0}"
+    );
+    assert!(
+        flood_hz >= 0.5 * quiet_hz,
         "{flood_hz} Hz during the flood against {quiet_hz} Hz quiet"
     );
     assert_eq!(rig.counter("can_unknown_id"), 0, "{:?}", rig.counters());
@@ -686,9 +701,9 @@ fn a_flood_of_foreign_frames_does_not_starve_the_gyro_samples() {
     // The plain `cangen IF -g 0`: random ids, lengths and data, so some frames land on the
     // robot's own ids (9 of 2048): those are not foreign and reach the decoders, which reject
     // what does not decode; the gyro samples keep coming.
-    let (random_hz, random_bus_hz, _) = gyro_during(&mut rig, i, &[&[i, "-g", "0"]], window);
+    let (random_hz, random_bus_hz, _, random_missing) = gyro_during(&mut rig, i, &[&[i, "-g", "0"]], window);
     println!(
-        "figure: gyro {random_hz:.1} Hz during a plain cangen -g 0 (random ids; bus {random_bus_hz:.0} frames/s); counters {:?}",
+        "figure: gyro {random_hz:.1} Hz during a plain cangen -g 0 (random ids; bus {random_bus_hz:.0} frames/s; board frames not published {random_missing}); counters {:?}",
         rig.counters()
     );
     assert!(

@@ -199,6 +199,9 @@ impl GyroReport {
     }
 }
 
+/// Unanswered SDO requests remembered per drive.
+const MAX_PENDING_SDO: usize = 8;
+
 /// Violations kept in full; beyond that they are only counted.
 const MAX_KEPT: usize = 200;
 
@@ -248,11 +251,16 @@ fn bit(s: Cia402State) -> StateSet {
     1 << STATES.iter().position(|&x| x == s).unwrap_or(0)
 }
 
-/// The states reachable without a command: a fault at any time, and the profile's automatic
-/// transitions (0 -> 1 after self-test, 13 -> 14 fault reaction done, quick stop completed).
+/// The states reachable without a command: a fault at any time, the profile's automatic
+/// transitions (0 -> 1 after self-test, 13 -> 14 fault reaction done, quick stop completed), and
+/// an enabled drive's own quick stop on a communication error (0x6007 abort connection option
+/// code 3: the reaction to a lost master heartbeat).
 fn with_automatic(set: StateSet) -> StateSet {
     use Cia402State::*;
     let mut out = set | bit(FaultReactionActive) | bit(Fault);
+    if set & bit(OperationEnabled) != 0 {
+        out |= bit(QuickStopActive);
+    }
     if set & bit(NotReadyToSwitchOn) != 0 {
         out |= bit(SwitchOnDisabled);
     }
@@ -268,7 +276,10 @@ struct DriveTrack {
     possible: StateSet,
     last: Option<(Cia402State, u64)>,
     last_controlword: u16,
-    pending_sdo: Option<(u16, u8)>,
+    seen_request: bool,
+    /// SDO requests not answered yet, oldest first (a few: the master may move on before a
+    /// late answer arrives).
+    pending_sdo: Vec<(u16, u8)>,
 }
 
 /// Feeds log lines, one at a time; [`BusAudit::finish`] gives the report.
@@ -290,7 +301,8 @@ impl BusAudit {
             possible: ANY_STATE,
             last: None,
             last_controlword: 0,
-            pending_sdo: None,
+            seen_request: false,
+            pending_sdo: Vec::new(),
         };
         Self {
             params,
@@ -389,7 +401,7 @@ impl BusAudit {
                             let tr = &mut self.drives[d];
                             tr.report.boot_ups += 1;
                             tr.possible = ANY_STATE;
-                            tr.pending_sdo = None;
+                            tr.pending_sdo.clear();
                         }
                     }
                     Ok(_) => {}
@@ -514,13 +526,24 @@ impl BusAudit {
                 subindex,
                 data,
             } => {
-                self.drives[d].pending_sdo = Some((index, subindex));
+                self.asked(d, (index, subindex));
                 if index == objects::CONTROLWORD && subindex == 0 {
                     self.controlword(d, data.as_u32() as u16);
                 }
             }
-            SdoRequest::Upload { index, subindex } => self.drives[d].pending_sdo = Some((index, subindex)),
+            SdoRequest::Upload { index, subindex } => self.asked(d, (index, subindex)),
             SdoRequest::Abort { .. } => {}
+        }
+    }
+
+    fn asked(&mut self, d: usize, object: (u16, u8)) {
+        let tr = &mut self.drives[d];
+        tr.seen_request = true;
+        if !tr.pending_sdo.contains(&object) {
+            if tr.pending_sdo.len() >= MAX_PENDING_SDO {
+                tr.pending_sdo.remove(0);
+            }
+            tr.pending_sdo.push(object);
         }
     }
 
@@ -531,18 +554,17 @@ impl BusAudit {
             | SdoResponse::Uploaded { index, subindex, .. }
             | SdoResponse::Abort { index, subindex, .. } => (index, subindex),
         };
-        // The answer must be to the newest request the master sent the node (a late answer to a
-        // request given up on and repeated is the same request); a log that starts mid-transfer
-        // sees answers before any request.
-        match self.drives[d].pending_sdo {
-            Some(p) if p != (index, subindex) => self.violation(
+        // The answer must be to a request the master sent the node and that is not answered yet
+        // (a late answer may come after the master moved on; a request repeated after a timeout
+        // is the same request); a log that starts mid-transfer sees answers before any request.
+        let pending = &mut self.drives[d].pending_sdo;
+        if let Some(i) = pending.iter().position(|&p| p == (index, subindex)) {
+            pending.remove(i);
+        } else if self.drives[d].seen_request {
+            self.violation(
                 t,
-                format!(
-                    "drive {node}: SDO answer for 0x{index:04X}:{subindex} while 0x{:04X}:{} was asked",
-                    p.0, p.1
-                ),
-            ),
-            _ => {}
+                format!("drive {node}: SDO answer for 0x{index:04X}:{subindex}, which was not asked"),
+            );
         }
         if let SdoResponse::Uploaded {
             index: objects::STATUSWORD,
@@ -659,6 +681,29 @@ mod tests {
                 .unwrap(),
             );
         }
+        // A late answer to the device-type probe after the master moved on: not a violation.
+        log.push(
+            encode_sdo_request(
+                2,
+                &SdoRequest::Upload {
+                    index: 0x1000,
+                    subindex: 0,
+                },
+            )
+            .unwrap(),
+        );
+        log.push(encode_sdo_request(2, &w(controlword::SHUTDOWN)).unwrap());
+        log.push(
+            encode_sdo_response(
+                2,
+                &SdoResponse::Uploaded {
+                    index: 0x1000,
+                    subindex: 0,
+                    data: SdoData::u32(0x0002_0192),
+                },
+            )
+            .unwrap(),
+        );
         log.tpdo(1, OperationEnabled);
         log.rpdo(1, controlword::ENABLE_OPERATION, 500);
         log.rpdo(1, controlword::ENABLE_OPERATION, -20);
@@ -707,6 +752,27 @@ mod tests {
         log.tpdo(2, SwitchOnDisabled);
         log.tpdo(2, OperationEnabled); // no controlword sent: not a transition
         log.tpdo(2, Fault);
+        // An answer to nothing asked, once the master has asked something.
+        log.push(
+            encode_sdo_request(
+                2,
+                &SdoRequest::Upload {
+                    index: 0x1000,
+                    subindex: 0,
+                },
+            )
+            .unwrap(),
+        );
+        log.push(
+            encode_sdo_response(
+                2,
+                &SdoResponse::Downloaded {
+                    index: 0x6040,
+                    subindex: 0,
+                },
+            )
+            .unwrap(),
+        );
         log.1 += 100_000_000;
         log.rpdo(2, controlword::ENABLE_OPERATION, 10); // moving a faulted drive past the grace
         let mut bad_gyro = p.gyro.encode(&p.gyro.sample_from_rates(0, [0.0; 3]));
@@ -716,7 +782,7 @@ mod tests {
         log.0 += "garbage\n";
         let r = BusAudit::run(p, &log.0);
         assert!(!r.passed());
-        assert_eq!(r.violation_count, 4, "{:#?}", r.violations);
+        assert_eq!(r.violation_count, 5, "{:#?}", r.violations);
         assert_eq!(r.malformed_lines.get("no_timestamp"), Some(&1));
         assert!(r.violations[0].what.contains("OperationEnabled"));
         assert_eq!(r.violations[0].line, 2);
