@@ -32,7 +32,11 @@ impl Bus {
 }
 
 #[derive(Debug, Parser)]
-#[command(name = "acquisition", version, about = "Hardware I/O: one process per device bus")]
+#[command(
+    name = "acquisition",
+    version,
+    about = "Hardware I/O: one process per device bus"
+)]
 struct Args {
     #[command(flatten)]
     process: stair_runtime::cli::ProcessArgs,
