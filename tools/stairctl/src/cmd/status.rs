@@ -109,7 +109,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    print!("{}", table(&rows, &BTreeMap::new(), false));
+    // Late heartbeats are marked here too; restarts need a watch to have grown.
+    let late = alerts(&rows, &deadlines(args.config.as_deref()), &BTreeMap::new());
+    print!(
+        "{}",
+        table(&rows, &late, std::io::IsTerminal::is_terminal(&std::io::stdout()))
+    );
     Ok(())
 }
 
