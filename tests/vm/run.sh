@@ -49,7 +49,7 @@ echo "== vm: boot $kernel (TCG) and run the kernel-interface tests$( ((climb)) &
 start=$(date +%s)
 status=0
 timeout --kill-after=30 2400 vng --disable-kvm --cpus 2 -m 4G -r "$kernel" --rwdir "$out" \
-    --exec "bash $root/tests/vm/guest.sh $out $rtf $climb ${tests[*]}" > "$out/guest.log" 2>&1 || status=$?
+    --exec "bash $root/tests/vm/guest.sh $out $rtf $climb ${tests[*]}" < /dev/null > "$out/guest.log" 2>&1 || status=$?
 echo "vm: guest ran $(( $(date +%s) - start )) s, status $status"
 tail -n 40 "$out/guest.log"
 for f in "$out"/*.test.log; do
