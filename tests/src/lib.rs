@@ -14,6 +14,25 @@ pub fn config_dir() -> ConfigDir {
     ConfigDir::at(Path::new(env!("CARGO_MANIFEST_DIR")).join("../config"))
 }
 
+/// Copy the directory tree `from` to `to` (a configuration to patch for one test), each directory
+/// readable by every user (a test may run a process as `nobody`).
+pub fn copy_tree(from: &Path, to: &Path) {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::create_dir_all(to).expect("create the copy");
+    std::fs::set_permissions(to, std::fs::Permissions::from_mode(0o755)).expect("chmod the copy");
+    for e in std::fs::read_dir(from)
+        .expect("read the tree")
+        .filter_map(Result::ok)
+    {
+        let target = to.join(e.file_name());
+        if e.path().is_dir() {
+            copy_tree(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).expect("copy a file");
+        }
+    }
+}
+
 /// A binary of the workspace, built beside the test executables.
 ///
 /// `cargo test --workspace` builds every package's binaries before any test runs (each service

@@ -12,7 +12,7 @@ use std::time::Duration;
 
 use stair_config::ipc::PREFIX_ENV;
 use stair_config::locate::CONFIG_DIR_ENV;
-use system_tests::{Namespace, binary, config_dir};
+use system_tests::{Namespace, binary, config_dir, copy_tree};
 
 /// Each binary with the arguments it needs besides the ones under test.
 const BINARIES: &[(&str, &[&str])] = &[
@@ -130,16 +130,4 @@ fn tempfile_dir() -> std::path::PathBuf {
     std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o755)).unwrap();
     assert!(Path::new(&dir).is_dir());
     dir
-}
-
-fn copy_tree(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    std::fs::set_permissions(to, std::fs::Permissions::from_mode(0o755)).unwrap();
-    for f in std::fs::read_dir(from).unwrap().filter_map(Result::ok) {
-        if f.path().is_dir() {
-            copy_tree(&f.path(), &to.join(f.file_name()));
-        } else {
-            std::fs::copy(f.path(), to.join(f.file_name())).unwrap();
-        }
-    }
 }

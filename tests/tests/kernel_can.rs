@@ -25,7 +25,7 @@ use stair_config::robot::RobotModel;
 use stair_runtime::{Runtime, RuntimeOptions, Stamp, Subscriber, clock};
 use stairsim::devices::shell::run_can_devices_on_socket;
 use stairsim::devices::{CanDevices, CanInputs};
-use system_tests::{Namespace, binary, config_dir};
+use system_tests::{Namespace, binary, config_dir, copy_tree};
 
 /// The interface under test, or `None` (and the skip printed).
 fn can_if() -> Option<String> {
@@ -54,19 +54,6 @@ fn scaled(d: Duration) -> Duration {
 
 fn robot() -> RobotModel {
     config_dir().load("robot.toml").unwrap()
-}
-
-fn copy_tree(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let target = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_tree(&e.path(), &target);
-        } else {
-            std::fs::copy(e.path(), target).unwrap();
-        }
-    }
 }
 
 /// A copy of the project's configuration with `[can] backend = "socketcan"` on `interface`.

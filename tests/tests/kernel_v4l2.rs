@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 use shm_types::{CameraFrame, FRAME_HEIGHT, FRAME_WIDTH, Header, Heartbeat, ProcessState, topics};
 use stair_runtime::{Runtime, RuntimeOptions, Subscriber, clock};
 use stairsim::realtime::camera_sink::{self, V4l2Sink};
-use system_tests::{Namespace, binary, config_dir, eventually};
+use system_tests::{Namespace, binary, config_dir, copy_tree, eventually};
 
 /// The node a test needs, or `None` (and the skip printed) where the harness did not set it.
 fn node(var: &str) -> Option<PathBuf> {
@@ -48,19 +48,6 @@ fn camera_config(tag: &str, device: &Path) -> PathBuf {
     assert_ne!(text, patched, "acquisition.toml [camera] has source and device");
     std::fs::write(&file, patched).unwrap();
     dir
-}
-
-fn copy_tree(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let target = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_tree(&e.path(), &target);
-        } else {
-            std::fs::copy(e.path(), target).unwrap();
-        }
-    }
 }
 
 /// What a test keeps of a published frame.
