@@ -379,8 +379,11 @@ fn truth_at(path: &Path, t_s: f64) -> f64 {
 /// `--real-time-factor`: the world and the whole set slowed ten times climb as in real time. Every
 /// deadline, timer, rate, baud-paced line and CAN timeout is world time, so the Table 1 metrics and
 /// the control period (in world time) agree; only the machine's own costs, the latencies, do not
-/// scale. Between two real-time climbs of one seed these metrics vary by about as much as the
-/// bounds below (V_eff 50.6-50.8 cm/s, theta_RMS 0.84-0.90 deg).
+/// scale. The bounds are the run noise: a realtime climb is not bit-repeatable (its timing is the
+/// machine's), and three real-time climbs of seed 1 in a row measured V_eff 50.86, 50.99 and
+/// 54.46 cm/s (ascent 8.05, 8.03, 7.52 s), theta_RMS 0.78-0.87 deg, RMS ln(dL/dR) 0.050-0.058. A
+/// clock that slowed only part of the run (a timer, the physics, a baud-paced line) is off by far
+/// more: most such climbs do not complete at all.
 #[test]
 fn a_climb_slowed_ten_times_scores_as_one_in_real_time() {
     let real = climb("rtf1", 1, None);
@@ -416,13 +419,13 @@ fn a_climb_slowed_ten_times_scores_as_one_in_real_time() {
     );
     let rel = |k: &str| (slow.f(k) - real.f(k)).abs() / real.f(k);
     assert!(
-        rel("v_eff_cm_s") < 0.05,
+        rel("v_eff_cm_s") < 0.10,
         "V_eff {} vs {}",
         slow.f("v_eff_cm_s"),
         real.f("v_eff_cm_s")
     );
     assert!(
-        rel("ascent_time_s") < 0.05,
+        rel("ascent_time_s") < 0.10,
         "ascent {} vs {}",
         slow.f("ascent_time_s"),
         real.f("ascent_time_s")
