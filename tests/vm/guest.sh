@@ -34,18 +34,61 @@ for exe in "$@"; do
 done
 
 if ((climb)); then
-    echo "guest: climb over vcan0 and /dev/video10 at real-time factor $rtf"
+    # The bus of the whole climb recorded by can-utils, and bad frames injected into it during the
+    # climb: a gyro frame of the wrong length, an error frame, a foreign id, every 15 s.
+    candump -L vcan0 > "$out/climb.candump" &
+    candump_pid=$!
+    rounds=8
+    (
+        sleep 30
+        for _ in $(seq "$rounds"); do
+            cansend vcan0 190#0102
+            cansend vcan0 20000080#0000000000000000
+            cansend vcan0 7F0#DEADBEEF
+            sleep 15
+        done
+    ) &
+    inject_pid=$!
+    echo "guest: climb over vcan0 and /dev/video10 at real-time factor $rtf, $rounds rounds of bad frames injected"
     if ! target/release/stairctl climb --sim --seed 1 --can vcan0 --camera /dev/video10 \
         --real-time-factor "$rtf" --out "$out/climb" --no-record --json > "$out/climb.json" 2> "$out/climb.err"; then
         echo "guest: climb FAILED"; tail -n 20 "$out/climb.err"; status=1
     fi
-    python3 - "$out/climb.json" <<'PY' || true
+    wait "$inject_pid" 2>/dev/null
+    kill "$candump_pid" 2>/dev/null; wait "$candump_pid" 2>/dev/null
+    python3 - "$out/climb.json" <<'PY' || status=1
 import json, sys
 d = json.load(open(sys.argv[1]))
 keys = ["outcome", "v_eff_cm_s", "theta_rms_deg", "ln_dl_dr_rms", "ascent_time_s", "wall_time_s", "real_time_factor"]
 print("guest climb:", {k: d.get(k) for k in keys})
 print("guest climb loop latency:", d.get("latency", {}).get("loop"))
+print("guest climb restarts:", d.get("restarts"))
+sys.exit(0 if d.get("outcome") == "completed" else 1)
 PY
+    # The recorded bus against the drive profile and the gyro board's frame: the injected
+    # wrong-length gyro frames, and nothing else, are the violations.
+    target/release/stairctl replay can --candump "$out/climb.candump" --json > "$out/climb.audit.json" 2> "$out/climb.audit.err"
+    python3 - "$out/climb.audit.json" "$out/climb.candump" "$rounds" <<'PY' || { echo "guest: the climb's bus audit FAILED"; status=1; }
+import json, sys
+audit = json.load(open(sys.argv[1]))
+lines = open(sys.argv[2]).read().splitlines()
+rounds = int(sys.argv[3])
+injected = {i + 1 for i, l in enumerate(lines) if l.endswith(" 190#0102")}
+found = {v["line"] for v in audit["violations"]}
+print("guest climb bus:", {k: audit[k] for k in ["lines", "frames", "malformed_lines", "error_frames", "violation_count", "duration_s"]},
+      "gyro", audit["gyro"], "by kind", audit["by_kind"])
+print("guest climb bus: drive transitions", [[t["to"] for t in d["transitions"]] for d in audit["drives"]])
+assert len(injected) == rounds, f"{len(injected)} injected gyro frames recorded, not {rounds}"
+assert audit["violation_count"] == rounds and found == injected, f"violations {audit['violations']} against the injected lines {sorted(injected)}"
+assert sum(audit["error_frames"].values()) >= rounds, audit["error_frames"]
+assert audit["malformed_lines"] == 0
+PY
+    if [[ "${STAIR_VM_COMPARE:-0}" == 1 ]]; then
+        echo "guest: the same climb over the shared-memory bus and topic camera"
+        target/release/stairctl climb --sim --seed 1 --real-time-factor "$rtf" --out "$out/climb-shm" \
+            --no-record --json > "$out/climb-shm.json" 2> "$out/climb-shm.err" || true
+        python3 -c "import json; d = json.load(open('$out/climb-shm.json')); print('guest shm climb:', {k: d.get(k) for k in ['outcome', 'v_eff_cm_s', 'theta_rms_deg', 'ln_dl_dr_rms', 'ascent_time_s', 'wall_time_s']})" || true
+    fi
 fi
 rm -f /dev/shm/"${STAIR_IPC_PREFIX}"* 2>/dev/null || true
 echo "$status" > "$out/guest_status"

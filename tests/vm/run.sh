@@ -4,7 +4,9 @@
 # a v4l2loopback node) and a whole climb over vcan0 and the loopback camera at a real-time factor
 # the emulated guest sustains. KVM guests hang on this machine, so the guest is emulated (TCG).
 #
-#   tests/vm/run.sh [--out DIR] [--real-time-factor F] [--no-climb]
+#   tests/vm/run.sh [--out DIR] [--real-time-factor F] [--no-climb] [--compare]
+#
+# --compare also climbs the same seed over the shared-memory bus and topic camera in the guest.
 #
 # Builds on the host first (the guest sees this filesystem and runs the host's binaries unchanged),
 # installs what it needs (tests/vm/setup.sh), and exits non-zero if any test or the climb failed.
@@ -16,12 +18,14 @@ root="$(pwd)"
 out="$root/target/vm"
 rtf="0.1"
 climb=1
+compare=0
 while (($#)); do
     case "$1" in
         --out) out="$(realpath -m "$2")"; shift 2 ;;
         --real-time-factor) rtf="$2"; shift 2 ;;
         --no-climb) climb=0; shift ;;
-        *) echo "usage: $0 [--out DIR] [--real-time-factor F] [--no-climb]" >&2; exit 2 ;;
+        --compare) compare=1; shift ;;
+        *) echo "usage: $0 [--out DIR] [--real-time-factor F] [--no-climb] [--compare]" >&2; exit 2 ;;
     esac
 done
 
@@ -49,7 +53,7 @@ echo "== vm: boot $kernel (TCG) and run the kernel-interface tests$( ((climb)) &
 start=$(date +%s)
 status=0
 timeout --kill-after=30 2400 vng --disable-kvm --cpus 2 -m 4G -r "$kernel" --rwdir "$out" \
-    --exec "bash $root/tests/vm/guest.sh $out $rtf $climb ${tests[*]}" < /dev/null > "$out/guest.log" 2>&1 || status=$?
+    --exec "STAIR_VM_COMPARE=$compare bash $root/tests/vm/guest.sh $out $rtf $climb ${tests[*]}" < /dev/null > "$out/guest.log" 2>&1 || status=$?
 echo "vm: guest ran $(( $(date +%s) - start )) s, status $status"
 tail -n 40 "$out/guest.log"
 for f in "$out"/*.test.log; do
