@@ -539,12 +539,12 @@ impl BusAudit {
     fn asked(&mut self, d: usize, object: (u16, u8)) {
         let tr = &mut self.drives[d];
         tr.seen_request = true;
-        if !tr.pending_sdo.contains(&object) {
-            if tr.pending_sdo.len() >= MAX_PENDING_SDO {
-                tr.pending_sdo.remove(0);
-            }
-            tr.pending_sdo.push(object);
+        // Every request a drive receives is answered once: a request repeated after a timeout may
+        // be answered twice (the first answer late), so each one is pending on its own.
+        if tr.pending_sdo.len() >= MAX_PENDING_SDO {
+            tr.pending_sdo.remove(0);
         }
+        tr.pending_sdo.push(object);
     }
 
     fn sdo_response(&mut self, d: usize, r: SdoResponse, t: u64) {
@@ -555,8 +555,8 @@ impl BusAudit {
             | SdoResponse::Abort { index, subindex, .. } => (index, subindex),
         };
         // The answer must be to a request the master sent the node and that is not answered yet
-        // (a late answer may come after the master moved on; a request repeated after a timeout
-        // is the same request); a log that starts mid-transfer sees answers before any request.
+        // (a late answer may come after the master moved on, and a repeated request is answered
+        // again); a log that starts mid-transfer sees answers before any request.
         let pending = &mut self.drives[d].pending_sdo;
         if let Some(i) = pending.iter().position(|&p| p == (index, subindex)) {
             pending.remove(i);

@@ -120,6 +120,21 @@ fn an_enable_sequence_and_motion_pass() {
         )
         .unwrap(),
     );
+    // The device-type probe repeated after a timeout, and both answered (the first late): each
+    // request has its answer, not a violation.
+    let probe = SdoRequest::Upload {
+        index: 0x1000,
+        subindex: 0,
+    };
+    let device_type = SdoResponse::Uploaded {
+        index: 0x1000,
+        subindex: 0,
+        data: SdoData::u32(0x0002_0192),
+    };
+    log.push(encode_sdo_request(1, &probe).unwrap());
+    log.push(encode_sdo_request(1, &probe).unwrap());
+    log.push(encode_sdo_response(1, &device_type).unwrap());
+    log.push(encode_sdo_response(1, &device_type).unwrap());
     log.tpdo(1, OperationEnabled);
     log.rpdo(1, controlword::ENABLE_OPERATION, 500);
     log.rpdo(1, controlword::ENABLE_OPERATION, -20);
