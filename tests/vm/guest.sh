@@ -36,7 +36,7 @@ done
 if ((climb)); then
     # The bus of the whole climb recorded by can-utils, and bad frames injected into it during the
     # climb: a gyro frame of the wrong length, an error frame, a foreign id, every 15 s.
-    candump -L vcan0 > "$out/climb.candump" &
+    candump -L -e vcan0 > "$out/climb.candump" &
     candump_pid=$!
     rounds=8
     (
@@ -81,7 +81,7 @@ print("guest climb bus: drive transitions", [[t["to"] for t in d["transitions"]]
 assert len(injected) == rounds, f"{len(injected)} injected gyro frames recorded, not {rounds}"
 assert audit["violation_count"] == rounds and found == injected, f"violations {audit['violations']} against the injected lines {sorted(injected)}"
 assert sum(audit["error_frames"].values()) >= rounds, audit["error_frames"]
-assert audit["malformed_lines"] == 0
+assert not any(audit["malformed_lines"].values()), audit["malformed_lines"]
 PY
     if [[ "${STAIR_VM_COMPARE:-0}" == 1 ]]; then
         echo "guest: the same climb over the shared-memory bus and topic camera"

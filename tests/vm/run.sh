@@ -6,7 +6,8 @@
 #
 #   tests/vm/run.sh [--out DIR] [--real-time-factor F] [--no-climb] [--compare]
 #
-# --compare also climbs the same seed over the shared-memory bus and topic camera in the guest.
+# --compare also climbs the same seed over the shared-memory bus and topic camera in the guest;
+# --no-tests runs only the climb.
 #
 # Builds on the host first (the guest sees this filesystem and runs the host's binaries unchanged),
 # installs what it needs (tests/vm/setup.sh), and exits non-zero if any test or the climb failed.
@@ -19,13 +20,15 @@ out="$root/target/vm"
 rtf="0.1"
 climb=1
 compare=0
+no_tests=0
 while (($#)); do
     case "$1" in
         --out) out="$(realpath -m "$2")"; shift 2 ;;
         --real-time-factor) rtf="$2"; shift 2 ;;
         --no-climb) climb=0; shift ;;
         --compare) compare=1; shift ;;
-        *) echo "usage: $0 [--out DIR] [--real-time-factor F] [--no-climb] [--compare]" >&2; exit 2 ;;
+        --no-tests) no_tests=1; shift ;;
+        *) echo "usage: $0 [--out DIR] [--real-time-factor F] [--no-climb] [--compare] [--no-tests]" >&2; exit 2 ;;
     esac
 done
 
@@ -42,7 +45,8 @@ for line in sys.stdin:
     m = json.loads(line)
     if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["kind"] == ["test"]:
         print(m["executable"])')
-((${#tests[@]} == 2)) || { echo "vm: expected the kernel_can and kernel_v4l2 test binaries, got: ${tests[*]}" >&2; exit 1; }
+((no_tests)) && tests=()
+((no_tests || ${#tests[@]} == 2)) || { echo "vm: expected the kernel_can and kernel_v4l2 test binaries, got: ${tests[*]}" >&2; exit 1; }
 
 rm -rf "$out"
 mkdir -p "$out"
