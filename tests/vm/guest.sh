@@ -36,7 +36,7 @@ done
 if ((climb)); then
     # The bus of the whole climb recorded by can-utils, and bad frames injected into it during the
     # climb: a gyro frame of the wrong length, an error frame, a foreign id, every 15 s.
-    candump -L -e vcan0 > "$out/climb.candump" &
+    candump -L "vcan0,0:0,#FFFFFFFF" > "$out/climb.candump" &
     candump_pid=$!
     rounds=8
     (
