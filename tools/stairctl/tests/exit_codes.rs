@@ -13,15 +13,19 @@ use stair_config::locate::CONFIG_DIR_ENV;
 const STAIRCTL: &str = env!("CARGO_BIN_EXE_stairctl");
 
 fn stairctl(args: &[&str], env: &[(&str, &str)]) -> Output {
+    static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    // A namespace of this call's own: nothing it opens can meet another run's, and what the
+    // iceoryx2 node leaves behind is removed once the call is over.
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let prefix = format!("tx{}n{n}_", std::process::id());
     let mut c = Command::new(STAIRCTL);
-    c.args(args)
-        .env_remove(CONFIG_DIR_ENV)
-        // A namespace of this test's own: nothing it opens can meet another run's.
-        .env(PREFIX_ENV, format!("tx{}_", std::process::id()));
+    c.args(args).env_remove(CONFIG_DIR_ENV).env(PREFIX_ENV, &prefix);
     for (k, v) in env {
         c.env(k, v);
     }
-    c.output().expect("stairctl runs")
+    let out = c.output().expect("stairctl runs");
+    let _ = stair_runtime::iceoryx::remove_prefix_leftovers(&prefix);
+    out
 }
 
 /// A copy of the project's configuration files in a temporary directory.
@@ -103,6 +107,7 @@ fn an_unreadable_file_is_a_configuration_error() {
         c.uid(65534).gid(65534);
     }
     let out = c.output().unwrap();
+    let _ = stair_runtime::iceoryx::remove_prefix_leftovers("txperm_");
     let err = failed(&out, 3, "ipc.toml");
     assert!(err.contains("ermission denied"), "{err}");
 }
