@@ -55,7 +55,6 @@ pub enum CanBackend {
 pub struct CanParams {
     pub backend: CanBackend,
     pub interface: String,
-    pub socketcan_poll_ms: u64,
     /// First delay before reopening a socketcan interface that is missing or vanished; doubled
     /// after each failed attempt up to `reopen_backoff_max_ms`, so a missing interface is
     /// retried quickly at first without a busy loop of failing opens later.
@@ -161,7 +160,6 @@ impl Validate for CanParams {
             !self.interface.is_empty() && self.interface.len() < 16,
             "a network interface name of 1 to 15 bytes",
         );
-        v.range_int("socketcan_poll_ms", self.socketcan_poll_ms, 1, 20);
         v.range_int("gyro_max_gap", self.gyro_max_gap, 1, 254);
         v.range_int("reopen_backoff_min_ms", self.reopen_backoff_min_ms, 10, 10_000);
         v.range_int("reopen_backoff_max_ms", self.reopen_backoff_max_ms, 10, 60_000);

@@ -1,6 +1,10 @@
 //! `acquisition --bus can|laser|tilt|camera [--device PATH]`: one acquisition process per device
 //! bus. The process name is `$STAIR_PROCESS_NAME` when the supervisor sets it, else `acq-<bus>`.
 
+/// Counts allocations, so the heartbeat can show the hot path makes none.
+#[global_allocator]
+static ALLOC: stair_runtime::CountingAllocator = stair_runtime::CountingAllocator;
+
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -76,7 +80,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                     &cfg.can.interface,
                     filter,
                     acquisition::can::process::reopen_backoff(&cfg.can),
-                )),
+                )?),
             };
             acquisition::can::process::run(&rt, bus.as_ref(), &cfg, &robot)
         }

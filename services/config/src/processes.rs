@@ -117,6 +117,45 @@ pub struct ProcessSpec {
     /// This process's own restart limits (default: the supervisor's).
     #[serde(default)]
     pub restart_limits: Option<RestartLimits>,
+    /// How the process's event loop waits for its inputs.
+    #[serde(default)]
+    pub wait: WaitStrategy,
+    /// With `wait = "spin_then_block"`: how long the loop keeps polling its inputs after each
+    /// wake-up before it blocks again, us. The answer a hot-chain stage waits for (the next stage's
+    /// output) comes back well inside it; a window much longer only costs CPU.
+    #[serde(default)]
+    pub spin_window_us: u64,
+}
+
+/// How a process waits for its inputs: the trade between a hop's wake-up latency and CPU.
+///
+/// A spinning process polls its inputs and yields the core between polls (`sched_yield`), so
+/// the processes that share its core take turns; under SCHED_FIFO a yield hands the core only to
+/// processes of the same priority, so every process on a spinning process's cores must have its
+/// priority (checked here).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WaitStrategy {
+    /// Sleep in the WaitSet until a notification, deadline or timer: no CPU while idle, one
+    /// scheduler wake-up per hop.
+    #[default]
+    Block,
+    /// After each wake-up, poll for up to `spin_window_us` before blocking again: the replies of
+    /// a chain that runs on the same core arrive without a wake-up, at a bounded CPU cost.
+    SpinThenBlock,
+    /// Poll forever (timers, deadlines and signals checked between polls): the lowest latency,
+    /// a whole core. Only on cores given to the hot chain alone.
+    Spin,
+}
+
+impl WaitStrategy {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Block => "block",
+            Self::SpinThenBlock => "spin_then_block",
+            Self::Spin => "spin",
+        }
+    }
 }
 
 impl ProcessSet {
@@ -152,6 +191,32 @@ impl Validate for ProcessSet {
                 !dup,
                 format!("{:?} is used twice", p.name),
             );
+            if p.wait != WaitStrategy::Block {
+                let key = format!("process[{i}].wait");
+                v.ensure(
+                    &key,
+                    !p.cores.is_empty(),
+                    format!("{:?} must be pinned (`cores`) to spin", p.name),
+                );
+                for q in &self.processes {
+                    let shared = q.cores.iter().any(|c| p.cores.contains(c));
+                    if q.name != p.name && shared && q.priority != p.priority {
+                        v.fail(
+                            &key,
+                            format!(
+                                "{:?} spins ({}) on cores {:?} shared with {:?} at priority {} (its own: {}); \
+                                 a spinning process yields its core only to processes of its own priority",
+                                p.name,
+                                p.wait.name(),
+                                p.cores,
+                                q.name,
+                                q.priority,
+                                p.priority
+                            ),
+                        );
+                    }
+                }
+            }
             v.ensure(
                 &format!("process[{i}].heartbeat_deadline_ms"),
                 p.heartbeat_deadline_ms > self.runtime.heartbeat_period_ms,
@@ -268,6 +333,18 @@ impl Validate for ProcessSpec {
         }
         v.range_int("priority", self.priority, 0, 99);
         v.range_int("heartbeat_deadline_ms", self.heartbeat_deadline_ms, 5, 60_000);
+        if self.wait == WaitStrategy::SpinThenBlock {
+            v.range_int("spin_window_us", self.spin_window_us, 1, 10_000);
+        } else {
+            v.ensure(
+                "spin_window_us",
+                self.spin_window_us == 0,
+                format!(
+                    "applies only to wait = \"spin_then_block\" (this process: {:?})",
+                    self.wait.name()
+                ),
+            );
+        }
         if let Some(limits) = &self.restart_limits {
             v.section("restart_limits", limits);
         }

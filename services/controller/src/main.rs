@@ -8,6 +8,10 @@
 //! speeds the gate will not forward. When the attitude falls silent it keeps stepping without it, so
 //! the library holds, then stops the tracks.
 
+/// Counts allocations, so the heartbeat can show the hot path makes none.
+#[global_allocator]
+static ALLOC: stair_runtime::CountingAllocator = stair_runtime::CountingAllocator;
+
 use std::time::Duration;
 
 use controller::{

@@ -5,6 +5,10 @@
 //! publishes only while ACTIVE, and a restarted estimator resumes from the last checkpoint when it is
 //! fresh, instead of converging again.
 
+/// Counts allocations, so the heartbeat can show the hot path makes none.
+#[global_allocator]
+static ALLOC: stair_runtime::CountingAllocator = stair_runtime::CountingAllocator;
+
 use std::time::Duration;
 
 use estimator::update::predicted_heading;

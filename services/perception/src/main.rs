@@ -5,6 +5,10 @@
 //! estimator can fuse it at the time it was taken. A frame that arrives while an older one waits is
 //! the one processed (the camera topic buffers one frame, `receive_latest` drains the rest).
 
+/// Counts allocations, so the heartbeat can show the hot path makes none.
+#[global_allocator]
+static ALLOC: stair_runtime::CountingAllocator = stair_runtime::CountingAllocator;
+
 use std::time::Duration;
 
 use perception::PerceptionParams;

@@ -6,8 +6,10 @@
 //! - the iceoryx2 node under the project's prefix ([`ipc`]);
 //! - publishers that stamp every header and notify, subscribers that record each hop's latency
 //!   ([`port`]);
-//! - one WaitSet per process that sleeps until data arrives, reports inputs that fell silent past
-//!   their deadline, and runs the periodic heartbeat and latency snapshot ([`event_loop`]);
+//! - one event loop per process that waits until data arrives (sleeping in a WaitSet, spinning, or
+//!   both, as `processes.toml` says), reports inputs that fell silent past their deadline, and runs
+//!   the periodic heartbeat and latency snapshot ([`event_loop`]);
+//! - page faults, CPU time and hot-path allocations in every heartbeat ([`resources`]);
 //! - core pinning, SCHED_FIFO and `mlockall` where the OS allows, with a warning where not
 //!   ([`realtime`]);
 //! - clean shutdown on SIGINT/SIGTERM (iceoryx2's signal handling ends the WaitSet).
@@ -17,18 +19,22 @@ pub mod cli;
 pub mod clock;
 mod error;
 pub mod event_loop;
+mod fd_input;
 pub mod iceoryx;
 pub mod lifecycle;
 pub mod loss;
 pub mod port;
 pub mod realtime;
+pub mod resources;
 mod runtime;
 pub mod telemetry;
 
 pub use error::RuntimeError;
-pub use event_loop::{Exit, Flow, Wake};
+pub use event_loop::{Exit, Flow, WaitMode, Wake};
+pub use fd_input::FdInput;
 pub use lifecycle::{LifecycleEndpoint, Transition, process_name};
-pub use port::{Input, Loan, Publisher, Received, Stamp, Subscriber};
+pub use port::{Input, Loan, Publisher, Received, Stamp, Subscriber, Waitable};
+pub use resources::CountingAllocator;
 pub use runtime::{Runtime, RuntimeOptions};
 pub use telemetry::{HistogramId, LatencySummary, Telemetry};
 

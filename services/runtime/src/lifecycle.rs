@@ -37,11 +37,10 @@ use std::any::Any;
 use std::cell::Cell;
 use std::time::Duration;
 
-use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::*;
 use shm_types::{FixedName, LifecycleCommand, LifecycleRequest, LifecycleResponse, Message, ProcessState};
 use shm_types::{Topic, topics};
 
+use crate::port::Waitable;
 use crate::telemetry::SharedTelemetry;
 use crate::{Input, Publisher, Runtime, RuntimeError, Stamp, Subscriber, clock};
 
@@ -188,11 +187,17 @@ fn is_known(c: LifecycleCommand) -> bool {
 }
 
 impl Input for LifecycleEndpoint {
-    fn topic(&self) -> &'static str {
-        self.requests.topic()
+    fn name(&self) -> &str {
+        self.requests.name()
     }
-    fn listener(&self) -> &Listener<ipc::Service> {
-        self.requests.listener()
+    fn waitable(&self) -> &dyn Waitable {
+        self.requests.waitable()
+    }
+    fn clear_wake(&self) -> Result<(), String> {
+        self.requests.clear_wake()
+    }
+    fn has_data(&self) -> bool {
+        self.requests.has_data()
     }
     fn deadline(&self) -> Option<Duration> {
         None

@@ -10,6 +10,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use iceoryx2::sample_mut::SampleMut;
+use iceoryx2_bb_posix::file_descriptor_set::SynchronousMultiplexing;
 use shm_types::{Header, LatencyKind, Message, SourceId, Topic};
 
 use crate::error::reason;
@@ -67,6 +68,7 @@ pub struct Publisher<T: Message> {
     source: SourceId,
     seq: Cell<u64>,
     processing: HistogramId,
+    notify: HistogramId,
     telemetry: SharedTelemetry,
     // Keep the services open for as long as the ports live.
     _services: (DataService<T>, EventService),
@@ -130,9 +132,13 @@ impl<T: Message> Publisher<T> {
             .notifier_builder()
             .create()
             .map_err(|e| fail("notifier", reason(e)))?;
-        let processing = telemetry
-            .borrow_mut()
-            .histogram(LatencyKind::PROCESSING, topic.name);
+        let (processing, notify) = {
+            let mut t = telemetry.borrow_mut();
+            (
+                t.histogram(LatencyKind::PROCESSING, topic.name),
+                t.histogram(LatencyKind::NOTIFY, topic.name),
+            )
+        };
         Ok(Self {
             topic: topic.name,
             data,
@@ -140,6 +146,7 @@ impl<T: Message> Publisher<T> {
             source: SourceId::of(process),
             seq: Cell::new(0),
             processing,
+            notify,
             telemetry,
             _services: (data_service, event_service),
         })
@@ -210,8 +217,10 @@ impl<T: Message> Publisher<T> {
         self.notifier
             .notify_with_custom_event_id(iceoryx::DATA_EVENT)
             .map_err(|e| send_err(reason(e)))?;
+        let sent_ns = clock::monotonic_ns();
         let mut t = self.telemetry.borrow_mut();
         t.samples_out += 1;
+        t.record(self.notify, sent_ns.saturating_sub(now));
         if t.cycle_start_ns != 0 {
             let start = t.cycle_start_ns;
             t.record(self.processing, now.saturating_sub(start));
@@ -251,6 +260,7 @@ pub struct Subscriber<T: Message> {
     listener: Listener<ipc::Service>,
     deadline: Option<Duration>,
     hop: HistogramId,
+    wake: HistogramId,
     telemetry: SharedTelemetry,
     /// Last sequence number per publisher (the topic may have several: `can/bus`).
     losses: RefCell<LossTable>,
@@ -321,13 +331,20 @@ impl<T: Message> Subscriber<T> {
             .listener_builder()
             .create()
             .map_err(|e| fail("listener", reason(e)))?;
-        let hop = telemetry.borrow_mut().histogram(LatencyKind::HOP, topic.name);
+        let (hop, wake) = {
+            let mut t = telemetry.borrow_mut();
+            (
+                t.histogram(LatencyKind::HOP, topic.name),
+                t.histogram(LatencyKind::WAKE, topic.name),
+            )
+        };
         Ok(Self {
             topic: topic.name,
             data,
             listener,
             deadline,
             hop,
+            wake,
             telemetry,
             losses: RefCell::new(LossTable::new(topic.qos.max_publishers)),
             _services: (data_service, event_service),
@@ -352,6 +369,11 @@ impl<T: Message> Subscriber<T> {
         let mut t = self.telemetry.borrow_mut();
         t.samples_in += 1;
         t.record(self.hop, header.hop_ns(received_ns));
+        // Only a sample that was there when the cycle woke can have woken it.
+        if t.cycle_start_ns >= header.published_ns && header.published_ns != 0 {
+            let woke = t.cycle_start_ns;
+            t.record(self.wake, woke - header.published_ns);
+        }
         let seen = self.losses.borrow_mut().observe(header.source, header.seq);
         t.lost(self.topic, header.source, seen.lost);
         if seen.evicted {
@@ -373,20 +395,43 @@ impl<T: Message> Subscriber<T> {
     }
 }
 
-/// Something the event loop can wait on: a subscriber's listener and its deadline.
+/// What the WaitSet can sleep on: an iceoryx2 listener, or a device's fd ([`crate::FdInput`]).
+pub trait Waitable: SynchronousMultiplexing + core::fmt::Debug {}
+
+impl<T: SynchronousMultiplexing + core::fmt::Debug> Waitable for T {}
+
+/// Something the event loop can wait on: a subscriber (its listener and its deadline), or a
+/// device's fd.
 pub trait Input {
-    fn topic(&self) -> &'static str;
-    fn listener(&self) -> &Listener<ipc::Service>;
+    /// The topic or device, for logs and errors.
+    fn name(&self) -> &str;
+    /// What the WaitSet sleeps on until this input has data.
+    fn waitable(&self) -> &dyn Waitable;
+    /// Consume what woke the WaitSet (a listener's notifications), or it would wake again at once.
+    fn clear_wake(&self) -> Result<(), String>;
+    /// Data is ready now: what a spinning loop polls instead of sleeping. A cheap check in shared
+    /// memory for a subscriber, one `poll` for an fd.
+    fn has_data(&self) -> bool;
     /// Longest silence tolerated before the loop reports a missed deadline.
     fn deadline(&self) -> Option<Duration>;
 }
 
 impl<T: Message> Input for Subscriber<T> {
-    fn topic(&self) -> &'static str {
+    fn name(&self) -> &str {
         self.topic
     }
-    fn listener(&self) -> &Listener<ipc::Service> {
+    fn waitable(&self) -> &dyn Waitable {
         &self.listener
+    }
+    fn clear_wake(&self) -> Result<(), String> {
+        self.listener
+            .try_wait(|_| {})
+            .map(|_| ())
+            .map_err(|e| format!("{e:?}"))
+    }
+    fn has_data(&self) -> bool {
+        // A connection failure is the receive's to report; here it only means "look".
+        self.data.has_samples().unwrap_or(true)
     }
     fn deadline(&self) -> Option<Duration> {
         self.deadline

@@ -49,17 +49,25 @@ pub fn apply(process: &str, cores: &[usize], priority: u8, lock_memory: bool) ->
     report
 }
 
+/// The machine's online cores. Not `core_affinity::get_core_ids`, which lists the cores of the
+/// calling thread's current mask: a process started by a pinned parent inherits the parent's mask
+/// and could then never pin itself anywhere else.
+fn online_cores() -> usize {
+    // SAFETY: sysconf takes a constant and returns a count or -1.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    if n > 0 {
+        n as usize
+    } else {
+        core_affinity::get_core_ids().map_or(0, |c| c.len())
+    }
+}
+
 fn pin(cores: &[usize], report: &mut RealtimeReport) {
-    let available = core_affinity::get_core_ids().unwrap_or_default();
-    let usable: Vec<usize> = cores
-        .iter()
-        .copied()
-        .filter(|c| available.iter().any(|a| a.id == *c))
-        .collect();
+    let online = online_cores();
+    let usable: Vec<usize> = cores.iter().copied().filter(|c| *c < online).collect();
     if usable.len() < cores.len() {
         report.warnings.push(format!(
-            "cores {cores:?} requested but this machine has {:?}; pinning to {usable:?}",
-            available.iter().map(|c| c.id).collect::<Vec<_>>()
+            "cores {cores:?} requested but this machine has {online}; pinning to {usable:?}"
         ));
     }
     if usable.is_empty() {
@@ -101,7 +109,17 @@ fn set_fifo(priority: u8, report: &mut RealtimeReport) {
     }
 }
 
+/// Lock every page, present and future, and keep the heap from giving memory back or taking it
+/// in fresh mappings: with glibc's defaults a large allocation (a compression buffer of a latency
+/// snapshot, say) is a new `mmap` each time, faulted in page by page and unmapped again, so a
+/// locked process still took thousands of page faults a second. With `M_MMAP_MAX` 0 and no trim,
+/// freed memory stays in the locked heap and is reused.
 fn lock_all(report: &mut RealtimeReport) {
+    // SAFETY: mallopt takes two integers; failure only leaves glibc's defaults in force.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_MAX, 0);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, -1);
+    }
     // SAFETY: mlockall takes only flags.
     let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
     if rc == 0 {

@@ -10,7 +10,9 @@ use stair_config::ipc::IpcConfig;
 use stair_config::processes::ProcessSet;
 
 use crate::error::reason;
+use crate::event_loop::WaitMode;
 use crate::realtime::{self, RealtimeReport};
+use crate::resources;
 use crate::telemetry::{SharedTelemetry, Telemetry};
 use crate::{Publisher, RuntimeError, Stamp, Subscriber, clock};
 
@@ -25,6 +27,8 @@ pub struct RuntimeOptions {
     /// Publish heartbeats and latency snapshots. Off only for observers (the operator's tools), which
     /// must not show up as processes of the set.
     pub publish_telemetry: bool,
+    /// How the event loop waits for inputs.
+    pub wait: WaitMode,
 }
 
 impl Default for RuntimeOptions {
@@ -37,6 +41,7 @@ impl Default for RuntimeOptions {
             heartbeat_period: Duration::from_millis(50),
             latency_period: Duration::from_secs(1),
             publish_telemetry: true,
+            wait: WaitMode::Block,
         }
     }
 }
@@ -53,6 +58,7 @@ impl RuntimeOptions {
             heartbeat_period: Duration::from_millis(set.runtime.heartbeat_period_ms),
             latency_period: Duration::from_millis(set.runtime.latency_snapshot_period_ms),
             publish_telemetry: true,
+            wait: spec.map_or(WaitMode::Block, |p| WaitMode::of(p.wait, p.spin_window_us)),
         }
     }
 }
@@ -109,6 +115,8 @@ impl Runtime {
             .map_err(|e| node_err(reason(e)))?;
         let mut t = Telemetry::new(name, clock::monotonic_ns());
         t.core_mask = realtime.core_mask();
+        t.resources.memory_locked = u8::from(realtime.memory_locked);
+        t.resources.wait_strategy = options.wait.code();
         let telemetry = Rc::new(RefCell::new(t));
         let (heartbeat, latency) = if options.publish_telemetry {
             (
@@ -203,7 +211,11 @@ impl Runtime {
     /// Publish a heartbeat now (the event loop does so periodically).
     pub fn publish_heartbeat(&self) -> Result<(), RuntimeError> {
         let Some(p) = &self.heartbeat else { return Ok(()) };
-        let hb = self.telemetry.borrow().heartbeat();
+        let hb = {
+            let mut t = self.telemetry.borrow_mut();
+            t.update_resources(resources::usage(), resources::thread_allocations());
+            t.heartbeat()
+        };
         let now = clock::monotonic_ns();
         self.send_untimed(p, &hb, now)
     }

@@ -12,7 +12,7 @@ use hdrhistogram::Histogram;
 use hdrhistogram::serialization::{Deserializer, Serializer, V2DeflateSerializer};
 use shm_types::{
     FixedName, Heartbeat, LatencyKind, LatencySnapshot, Message, NamedCounter, ProcessState, PublisherLoss,
-    SourceId,
+    ResourceUsage, SourceId,
 };
 
 /// Largest latency a histogram records, ns; larger values are clamped (and visible as the max).
@@ -60,6 +60,10 @@ pub struct Telemetry {
     losses: Vec<PublisherLoss>,
     /// Snapshots that did not fit [`LatencySnapshot::CAPACITY`] (never expected; counted, not hidden).
     pub oversize_snapshots: u64,
+    /// Page faults, CPU, allocations, memory locking and the wait strategy, for the heartbeat.
+    pub resources: ResourceUsage,
+    /// The event loop thread's allocation count when the loop started (None: not counted).
+    loop_allocations_base: Option<u64>,
 }
 
 pub type SharedTelemetry = Rc<RefCell<Telemetry>>;
@@ -81,6 +85,26 @@ impl Telemetry {
             counters: Vec::new(),
             losses: Vec::with_capacity(Heartbeat::MAX_LOSSES),
             oversize_snapshots: 0,
+            resources: ResourceUsage::default(),
+            loop_allocations_base: None,
+        }
+    }
+
+    /// The event loop starts: allocations from here on are the loop's (`base`: the thread's
+    /// count now, None when the binary does not count them).
+    pub fn loop_started(&mut self, base: Option<u64>) {
+        self.loop_allocations_base = base;
+        self.resources.allocations_counted = u8::from(base.is_some());
+    }
+
+    /// Refresh the resource usage from the OS and the allocator (before each heartbeat).
+    pub fn update_resources(&mut self, usage: crate::resources::Usage, thread_allocations: Option<u64>) {
+        let r = &mut self.resources;
+        r.page_faults_minor = usage.page_faults_minor;
+        r.page_faults_major = usage.page_faults_major;
+        r.cpu_ns = usage.cpu_ns;
+        if let (Some(base), Some(now)) = (self.loop_allocations_base, thread_allocations) {
+            r.loop_allocations = now.saturating_sub(base);
         }
     }
 
@@ -189,6 +213,7 @@ impl Telemetry {
         for (slot, l) in hb.losses.iter_mut().zip(&self.losses) {
             *slot = *l;
         }
+        hb.resources = self.resources;
         hb
     }
 

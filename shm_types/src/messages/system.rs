@@ -54,9 +54,48 @@ pub struct PublisherLoss {
     pub lost: u64,
 }
 
+/// What a process costs the machine and whether its hot path stays clean: the realtime hygiene
+/// an operator checks on a robot (page faults in steady state stall a loop for microseconds to
+/// milliseconds; an allocation can take a lock or fault a page).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("stair.ResourceUsage.v1")]
+#[repr(C)]
+pub struct ResourceUsage {
+    /// `getrusage`: page faults served without I/O, since the process started.
+    pub page_faults_minor: u64,
+    /// `getrusage`: page faults that needed I/O, since the process started.
+    pub page_faults_major: u64,
+    /// CPU time (user + system) since the process started, ns.
+    pub cpu_ns: u64,
+    /// Heap allocations made while handling input data (the hot path), since the loop started.
+    pub hot_path_allocations: u64,
+    /// Heap allocations of the event loop's thread since the loop started, everything included
+    /// (heartbeats, latency snapshots, the WaitSet).
+    pub loop_allocations: u64,
+    /// 1 when the allocation counts are real (the binary installed the runtime's counting
+    /// allocator), 0 when they are not measured.
+    pub allocations_counted: u8,
+    /// 1 when `mlockall` succeeded.
+    pub memory_locked: u8,
+    /// The event loop's wait strategy: 0 block, 1 spin-then-block, 2 spin.
+    pub wait_strategy: u8,
+    pub _reserved: [u8; 5],
+}
+
+impl ResourceUsage {
+    pub fn wait_strategy_name(&self) -> &'static str {
+        match self.wait_strategy {
+            0 => "block",
+            1 => "spin_then_block",
+            2 => "spin",
+            _ => "unknown",
+        }
+    }
+}
+
 /// Every process's periodic proof of life.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
-#[type_name("stair.Heartbeat.v2")]
+#[type_name("stair.Heartbeat.v3")]
 #[repr(C)]
 pub struct Heartbeat {
     pub process: FixedName,
@@ -79,6 +118,7 @@ pub struct Heartbeat {
     /// unused slots have an empty topic. The counter `samples_lost` is the total over every pair,
     /// including any that did not fit here.
     pub losses: [PublisherLoss; Heartbeat::MAX_LOSSES],
+    pub resources: ResourceUsage,
 }
 
 impl Heartbeat {
@@ -101,6 +141,14 @@ impl LatencyKind {
     pub const LOOP: Self = Self(2);
     /// Intervals between successive cycles (period jitter).
     pub const PERIOD: Self = Self(3);
+    /// What one publish costs its publisher: the sample's send plus the notification of its
+    /// readers (a syscall per reader that has drained its last one; nothing for one still
+    /// notified).
+    pub const NOTIFY: Self = Self(4);
+    /// From a sample's publication to the wake-up (or the poll) of the cycle that received it:
+    /// the publish, the notification and the scheduler's wake-up. A hop less this is the
+    /// subscriber's own dispatch and receive.
+    pub const WAKE: Self = Self(5);
 
     pub fn name(self) -> &'static str {
         match self {
@@ -108,6 +156,8 @@ impl LatencyKind {
             Self::PROCESSING => "processing",
             Self::LOOP => "loop",
             Self::PERIOD => "period",
+            Self::NOTIFY => "notify",
+            Self::WAKE => "wake",
             _ => "unknown",
         }
     }

@@ -47,9 +47,8 @@ pub trait CanBus {
     fn send(&self, frame: &CanFrame) -> Result<(), BusError>;
     /// The next thing received, not sent by this node.
     fn receive(&self) -> Result<Option<Received>, BusError>;
-    /// What the event loop can sleep on until frames arrive; `None` for backends that must be
-    /// polled on a timer.
-    fn input(&self) -> Option<&dyn Input>;
+    /// What the event loop sleeps on until frames arrive.
+    fn input(&self) -> &dyn Input;
     /// Called every CAN cycle: reopen a closed socket when its backoff allows.
     fn maintain(&self, _now_ns: u64) {}
     /// The link carries frames (the newest I/O succeeded).
@@ -127,8 +126,8 @@ impl CanBus for IceoryxBus {
         Ok(None)
     }
 
-    fn input(&self) -> Option<&dyn Input> {
-        Some(&self.rx)
+    fn input(&self) -> &dyn Input {
+        &self.rx
     }
 }
 

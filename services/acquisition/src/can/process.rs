@@ -5,8 +5,6 @@
 //! changes, the command stream misses its deadline) and on every CAN cycle, so a command that stops
 //! coming is replaced by zero within the deadline plus one cycle, and a revoked permit at once.
 
-use std::time::Duration;
-
 use shm_types::{LatencyKind, MotorFeedback, ProcessState, topics};
 use stair_config::robot::RobotModel;
 use stair_protocols::can::CanFrame;
@@ -27,7 +25,7 @@ use crate::gate::{
 const MS: u64 = 1_000_000;
 /// Frames taken off the bus per wake-up at most, so frames that pass the filter faster than they
 /// can be handled (a flood on one of the robot's own ids) cannot keep the CAN cycle from running;
-/// the rest wait in the socket's queue for the next poll.
+/// the rest wait in the socket's queue and wake the loop again at once.
 const MAX_FRAMES_PER_DRAIN: usize = 256;
 
 /// The master's parameters from the two configuration files.
@@ -147,23 +145,16 @@ pub fn run(
         link_was_up: bus.link_up(),
     };
     rt.set_state(ProcessState::STARTING);
-    let mut inputs: Vec<&dyn Input> = Vec::new();
-    let bus_input = bus.input();
-    if let Some(i) = bus_input {
-        inputs.push(i);
-    }
-    let tracks_at = inputs.len();
-    inputs.push(&tracks);
-    inputs.push(&permits);
-    let mut timers = vec![cfg.gate.can_cycle()];
-    if bus_input.is_none() {
-        timers.push(Duration::from_millis(cfg.can.socketcan_poll_ms));
-    }
+    const BUS: usize = 0;
+    const TRACKS: usize = 1;
+    const PERMITS: usize = 2;
+    let inputs: [&dyn Input; 3] = [bus.input(), &tracks, &permits];
+    let timers = [cfg.gate.can_cycle()];
     info!(process = rt.name(), "CAN master and actuator gate running");
     rt.run(&inputs, &timers, |wake| {
         let now = clock::monotonic_ns();
         match wake {
-            Wake::Data(i) if i == tracks_at => {
+            Wake::Data(TRACKS) => {
                 let mut newest = None;
                 while let Some(s) = tracks.receive()? {
                     newest = Some(s);
@@ -182,7 +173,7 @@ pub fn run(
                     p.actuate(now)?;
                 }
             }
-            Wake::Data(i) if i == tracks_at + 1 => {
+            Wake::Data(PERMITS) => {
                 let mut newest = None;
                 while let Some(s) = permits.receive()? {
                     newest = Some(PermitSeen {
@@ -195,10 +186,10 @@ pub fn run(
                     p.actuate(now)?;
                 }
             }
-            Wake::Data(_) => p.drain_bus()?,
+            Wake::Data(BUS) => p.drain_bus()?,
+            Wake::Data(_) => {}
             Wake::Deadline(_) => p.actuate(now)?,
-            Wake::Timer(0) => p.cycle(now)?,
-            Wake::Timer(_) => p.drain_bus()?,
+            Wake::Timer(_) => p.cycle(now)?,
         }
         Ok(Flow::Continue)
     })?;
@@ -303,9 +294,6 @@ impl CanProcess<'_> {
     /// Every CAN cycle: master heartbeat and SDO steps, RPDO refresh, feedback, counters, state.
     fn cycle(&mut self, now: u64) -> anyhow::Result<()> {
         self.bus.maintain(now);
-        if self.bus.input().is_none() {
-            self.drain_bus()?;
-        }
         self.master.poll(now, &mut self.out);
         self.flush()?;
         self.actuate(now)?;

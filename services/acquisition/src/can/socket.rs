@@ -8,12 +8,12 @@
 //!   the kernel and never competes with the gyro board's frames for the socket's queue;
 //! - `CAN_RAW_ERR_FILTER` = all classes: the controller's error reports arrive as error frames;
 //! - `SO_TIMESTAMPNS`: each frame's kernel receive time comes with it (`recvmsg`), so a sample is
-//!   stamped when the frame arrived, not when the 1 ms poll got to it;
+//!   stamped when the frame arrived, not when the process got to it;
 //! - non-blocking; `CAN_RAW_LOOPBACK` on and `CAN_RAW_RECV_OWN_MSGS` off (the defaults): other
 //!   sockets on this machine (a simulator, candump) see the master's frames, the master does not.
 //!
-//! The socket cannot join the runtime's WaitSet (its `Input` is an iceoryx2 listener), so the
-//! process drains it on a timer (`[can] socketcan_poll_ms`).
+//! The socket wakes the process's event loop like any subscriber: its fd is watched by an
+//! [`FdInput`], which stays the same input across the socket's reopens.
 
 use std::cell::RefCell;
 use std::time::SystemTime;
@@ -21,7 +21,9 @@ use std::time::SystemTime;
 use socketcan::{CanSocket, EmbeddedFrame, Frame, Socket, SocketOptions, StandardId};
 use stair_protocols::can::kernel_error::CAN_ERR_MASK;
 use stair_protocols::can::{CanFrame, KernelErrorFrame};
-use stair_runtime::{Input, clock};
+use std::os::fd::AsRawFd;
+
+use stair_runtime::{FdInput, Input, clock};
 use tracing::{debug, error, info, warn};
 
 use super::bus::{BusError, CanBus, Received};
@@ -58,6 +60,8 @@ pub struct SocketCanBus {
     interface: String,
     filter: ReceiveFilter,
     inner: RefCell<Inner>,
+    /// What the event loop sleeps on: readable whenever the current socket is.
+    wake: FdInput,
 }
 
 impl core::fmt::Debug for SocketCanBus {
@@ -72,8 +76,9 @@ impl core::fmt::Debug for SocketCanBus {
 impl SocketCanBus {
     /// The bus on `interface`, opened at once if it can be; if not, an error line naming the
     /// interface and retries from [`CanBus::maintain`] with `backoff` (never an exit: the
-    /// process heartbeats meanwhile, STARTING).
-    pub fn new(interface: &str, filter: ReceiveFilter, backoff: Backoff) -> Self {
+    /// process heartbeats meanwhile, STARTING). `Err` only when the process cannot create the
+    /// epoll instance its event loop waits on (out of file descriptors).
+    pub fn new(interface: &str, filter: ReceiveFilter, backoff: Backoff) -> std::io::Result<Self> {
         let bus = Self {
             interface: interface.to_string(),
             filter,
@@ -82,9 +87,10 @@ impl SocketCanBus {
                 link: LinkMonitor::new(backoff, clock::monotonic_ns()),
                 last_open_error: None,
             }),
+            wake: FdInput::new(&format!("CAN {interface}"))?,
         };
         bus.maintain(clock::monotonic_ns());
-        bus
+        Ok(bus)
     }
 
     pub fn interface(&self) -> &str {
@@ -136,6 +142,11 @@ impl CanBus for SocketCanBus {
         }
         match Self::open_socket(&self.interface, &self.filter) {
             Ok(s) => {
+                if let Err(e) = self.wake.watch(s.as_raw_fd()) {
+                    // Cannot happen for a fresh socket; without it frames would wait for the
+                    // CAN cycle's drain, so say so.
+                    warn!(interface = %self.interface, "CAN socket not watched ({e}); frames wait for the CAN cycle");
+                }
                 inner.socket = Some(s);
                 inner.link.opened();
                 if inner.last_open_error.take().is_some() {
@@ -217,8 +228,8 @@ impl CanBus for SocketCanBus {
         }))
     }
 
-    fn input(&self) -> Option<&dyn Input> {
-        None
+    fn input(&self) -> &dyn Input {
+        &self.wake
     }
 
     fn link_up(&self) -> bool {
@@ -272,7 +283,8 @@ mod tests {
                 min_ns: 1_000_000,
                 max_ns: 2_000_000,
             },
-        );
+        )
+        .unwrap();
         assert!(!bus.link_up());
         bus.send(&CanFrame::new(0x701, &[5]).unwrap()).unwrap();
         assert_eq!(bus.receive().unwrap(), None);

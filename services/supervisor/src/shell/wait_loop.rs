@@ -29,8 +29,8 @@ pub fn run_until_terminated(
     for input in inputs {
         guards.push(
             waitset
-                .attach_notification(input.listener())
-                .map_err(|e| anyhow::anyhow!("attaching {}: {e:?}", input.topic()))?,
+                .attach_notification(input.waitable())
+                .map_err(|e| anyhow::anyhow!("attaching {}: {e:?}", input.name()))?,
         );
     }
     let attach = |d: Duration| {
@@ -52,8 +52,8 @@ pub fn run_until_terminated(
         let result = waitset.wait_and_process(|id| {
             if let Some(i) = guards.iter().position(|g| id.has_event_from(g)) {
                 // Drain the notifications, or the WaitSet would wake again at once.
-                if let Err(e) = inputs[i].listener().try_wait(|_| {}) {
-                    warn!("listener of {}: {e:?}", inputs[i].topic());
+                if let Err(e) = inputs[i].clear_wake() {
+                    warn!("input {}: {e}", inputs[i].name());
                 }
                 wake(false);
             } else if id.has_event_from(&tick_guard) {

@@ -78,7 +78,7 @@ pub(super) fn bare_services<T: Message>(
     Ok((data, event))
 }
 
-struct BareSender<T: Message> {
+pub(super) struct BareSender<T: Message> {
     data: BareData<T>,
     publisher: BarePublisher<T>,
     notifier: BareNotifier,
@@ -86,7 +86,7 @@ struct BareSender<T: Message> {
 }
 
 impl<T: Message> BareSender<T> {
-    fn new(node: &Node<ipc::Service>, topic: &Topic<T>) -> anyhow::Result<Self> {
+    pub(super) fn new(node: &Node<ipc::Service>, topic: &Topic<T>) -> anyhow::Result<Self> {
         let (data, event) = bare_services(node, topic)?;
         let publisher = data
             .publisher_builder()
@@ -104,12 +104,12 @@ impl<T: Message> BareSender<T> {
         })
     }
 
-    fn subscribers(&self) -> usize {
+    pub(super) fn subscribers(&self) -> usize {
         self.data.dynamic_config().number_of_subscribers()
     }
 
     /// Fill the payload with `fill`, stamp, send, notify.
-    fn send(&self, fill: u8) -> anyhow::Result<()> {
+    pub(super) fn send(&self, fill: u8) -> anyhow::Result<()> {
         let mut sample = self
             .publisher
             .loan_uninit()
@@ -131,13 +131,20 @@ impl<T: Message> BareSender<T> {
     }
 }
 
-struct Peer {
+pub(super) struct Peer {
     child: Child,
     path: Path,
 }
 
 impl Peer {
-    fn spawn(path: Path, core: usize, prefix: &str, config: &ConfigDir) -> anyhow::Result<Self> {
+    /// The receiving process, pinned to `core`; `spin`: a bare peer that polls instead of sleeping.
+    pub(super) fn spawn(
+        path: Path,
+        core: usize,
+        prefix: &str,
+        config: &ConfigDir,
+        spin: bool,
+    ) -> anyhow::Result<Self> {
         let exe = std::env::current_exe()?;
         let path_arg = match path {
             Path::Bare => "bare",
@@ -146,6 +153,7 @@ impl Peer {
         let child = Command::new(exe)
             .args(["bench", "ipc-peer", "--path", path_arg, "--prefix", prefix])
             .args(["--core", &core.to_string()])
+            .args(spin.then_some("--spin"))
             .arg("--config")
             .arg(config.root())
             .stdout(Stdio::piped())
@@ -155,7 +163,9 @@ impl Peer {
     }
 
     /// SIGTERM, then the two histograms the peer printed.
-    fn finish(mut self) -> anyhow::Result<(hdrhistogram::Histogram<u64>, hdrhistogram::Histogram<u64>)> {
+    pub(super) fn finish(
+        mut self,
+    ) -> anyhow::Result<(hdrhistogram::Histogram<u64>, hdrhistogram::Histogram<u64>)> {
         // SAFETY: kill with a child's pid and a valid signal number.
         unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
         let mut out = String::new();
@@ -195,8 +205,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // A namespace of its own: the bench never meets a running set.
     ipc.prefix = format!("bench{}_", std::process::id());
 
-    let bare_peer = Peer::spawn(Path::Bare, args.sub_core, &ipc.prefix, &dir)?;
-    let runtime_peer = Peer::spawn(Path::Runtime, args.sub_core, &ipc.prefix, &dir)?;
+    let bare_peer = Peer::spawn(Path::Bare, args.sub_core, &ipc.prefix, &dir, false)?;
+    let runtime_peer = Peer::spawn(Path::Runtime, args.sub_core, &ipc.prefix, &dir, false)?;
     realtime::apply("bench-publisher", &[args.pub_core], 0, false);
 
     let config = stair_runtime::iceoryx::iceoryx2_config(&ipc)?;
@@ -303,20 +313,24 @@ fn heartbeat_if_due(rt: &Runtime) -> anyhow::Result<()> {
 }
 
 /// Sends at a fixed rate, sleeping between sends.
-struct Pacer {
+pub(super) struct Pacer {
     interval: Duration,
     next: Instant,
 }
 
 impl Pacer {
-    fn new(interval: Duration) -> Self {
+    pub(super) fn new(interval: Duration) -> Self {
         Self {
             interval,
             next: Instant::now(),
         }
     }
 
-    fn repeat(&mut self, n: usize, mut f: impl FnMut() -> anyhow::Result<()>) -> anyhow::Result<()> {
+    pub(super) fn repeat(
+        &mut self,
+        n: usize,
+        mut f: impl FnMut() -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
         for _ in 0..n {
             let now = Instant::now();
             if self.next > now {

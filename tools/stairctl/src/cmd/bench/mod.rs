@@ -1,6 +1,7 @@
 //! `stairctl bench ...`: measurements that compare the project's code with a peer implementation in
 //! the same run, so the machine's noise hits both alike.
 
+mod chain;
 mod ipc;
 mod peer;
 mod report;
@@ -14,11 +15,19 @@ pub enum BenchTarget {
     /// The receiving side of `bench ipc` (started by it; not for people).
     #[command(hide = true)]
     IpcPeer(peer::Args),
+    /// The hot chain (gyro -> CAN owner -> estimator -> controller -> gate) as four processes, per
+    /// wait strategy, beside bare iceoryx2 and Cyclone DDS.
+    Chain(chain::Args),
+    /// One stage of `bench chain` (started by it; not for people).
+    #[command(hide = true)]
+    ChainStage(chain::stage::Args),
 }
 
 pub fn run(target: BenchTarget) -> anyhow::Result<()> {
     match target {
         BenchTarget::Ipc(a) => ipc::run(a),
         BenchTarget::IpcPeer(a) => peer::run(a),
+        BenchTarget::Chain(a) => chain::run(a),
+        BenchTarget::ChainStage(a) => chain::stage::run(a),
     }
 }

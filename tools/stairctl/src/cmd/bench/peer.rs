@@ -26,6 +26,10 @@ pub struct Args {
     core: Option<usize>,
     #[arg(long)]
     prefix: String,
+    /// Poll the subscribers (yielding the core between polls) instead of sleeping in a WaitSet:
+    /// bare iceoryx2 as a spinning stage uses it.
+    #[arg(long)]
+    spin: bool,
     #[arg(long)]
     config: Option<PathBuf>,
 }
@@ -38,7 +42,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let (small, frame) = match args.path {
         Path::Bare => {
             realtime::apply("bench-bare-peer", &cores, 0, false);
-            bare(&ipc)?
+            bare(&ipc, args.spin)?
         }
         Path::Runtime => runtime(&ipc, cores)?,
     };
@@ -51,8 +55,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 type Histogram = hdrhistogram::Histogram<u64>;
 
-/// Plain iceoryx2, as its examples use it: a subscriber and a listener per service, one WaitSet.
-fn bare(ipc: &IpcConfig) -> anyhow::Result<(Histogram, Histogram)> {
+/// Plain iceoryx2, as its examples use it: a subscriber and a listener per service, one WaitSet;
+/// or, `spin`, the subscribers polled until SIGTERM.
+fn bare(ipc: &IpcConfig, spin: bool) -> anyhow::Result<(Histogram, Histogram)> {
     let config = stair_runtime::iceoryx::iceoryx2_config(ipc)?;
     let node = NodeBuilder::new()
         .name(&"bench-bare-peer".try_into()?)
@@ -61,6 +66,27 @@ fn bare(ipc: &IpcConfig) -> anyhow::Result<(Histogram, Histogram)> {
         .map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let (small_sub, small_listener) = bare_ports(&node, &bench::SMALL_BARE)?;
     let (frame_sub, frame_listener) = bare_ports(&node, &bench::FRAME_BARE)?;
+    if spin {
+        let (mut hs, mut hf) = (new_histogram(), new_histogram());
+        while !iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
+            let mut any = false;
+            while let Ok(Some(s)) = small_sub.receive() {
+                let now = clock::monotonic_ns();
+                hs.saturating_record(now.saturating_sub(*s.user_header()).max(1));
+                any = true;
+            }
+            while let Ok(Some(s)) = frame_sub.receive() {
+                let now = clock::monotonic_ns();
+                hf.saturating_record(now.saturating_sub(*s.user_header()).max(1));
+                any = true;
+            }
+            if !any {
+                // SAFETY: no arguments; cannot fail on Linux.
+                unsafe { libc::sched_yield() };
+            }
+        }
+        return Ok((hs, hf));
+    }
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| anyhow::anyhow!("{e:?}"))?;

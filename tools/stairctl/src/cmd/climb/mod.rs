@@ -287,6 +287,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         restarts,
         latency: report.hops.clone(),
         processing: report.processing.clone(),
+        notify: report.notify.clone(),
+        wake: report.wake.clone(),
         control_period: report.control_period,
         chaos,
         prefix,

@@ -42,6 +42,11 @@ impl PeriodJitter {
 pub struct LatencyReport {
     pub hops: BTreeMap<String, Percentiles>,
     pub processing: BTreeMap<String, Percentiles>,
+    /// What each publish cost its publisher (send and notification), `"<process>: <topic>"`.
+    pub notify: BTreeMap<String, Percentiles>,
+    /// Publication to the wake-up that received it, per hop (`"<topic> -> <process>"`): a hop
+    /// less this is the subscriber's dispatch and receive.
+    pub wake: BTreeMap<String, Percentiles>,
     pub control_period: Option<PeriodJitter>,
 }
 
@@ -59,6 +64,12 @@ impl LatencyReport {
                 }
                 "processing" => {
                     r.processing.insert(format!("{process}: {channel}"), p);
+                }
+                "notify" => {
+                    r.notify.insert(format!("{process}: {channel}"), p);
+                }
+                "wake" => {
+                    r.wake.insert(format!("{channel} -> {process}"), p);
                 }
                 "period" if process == "controller" => r.control_period = Some(PeriodJitter::of(h)),
                 _ => {}
@@ -86,6 +97,8 @@ pub struct Summary {
     /// Per hop and `loop`, each with count and percentiles.
     pub latency: BTreeMap<String, Percentiles>,
     pub processing: BTreeMap<String, Percentiles>,
+    pub notify: BTreeMap<String, Percentiles>,
+    pub wake: BTreeMap<String, Percentiles>,
     pub control_period: Option<PeriodJitter>,
     pub chaos: Vec<EventRecord>,
     /// The iceoryx2 namespace the run used.

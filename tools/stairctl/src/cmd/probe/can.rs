@@ -36,7 +36,7 @@ pub fn probe(dir: &ConfigDir, interface: &str, count: usize, json_out: bool) -> 
             min_ns: 100_000_000,
             max_ns: 1_000_000_000,
         },
-    );
+    )?;
     let mut audit = BusAudit::new(params);
     let (mut frames, mut errors, mut foreign) = (Vec::new(), 0u64, 0u64);
     let end = Instant::now() + patience(count);

@@ -184,9 +184,13 @@ objects! {
     DrivePermit { valid_until_ns, epoch, granted } skip { _reserved };
     NamedCounter { name, value };
     PublisherLoss { topic, source, lost } skip { _reserved };
+    ResourceUsage {
+        page_faults_minor, page_faults_major, cpu_ns, hot_path_allocations, loop_allocations,
+        allocations_counted, memory_locked, wait_strategy
+    } skip { _reserved };
     Heartbeat {
         process, pid, state, started_ns, samples_in, samples_out, rejected, deadline_misses,
-        core_mask, counters, losses
+        core_mask, counters, losses, resources
     } skip { _reserved };
     LatencySnapshot {
         process, channel, kind, pid, started_ns, since_ns, taken_ns, encoded_len,

@@ -1,0 +1,132 @@
+//! The process's event loop: it waits until an input has data, an input's deadline passes, or a
+//! timer fires, and calls the process's handler once per wake-up; the heartbeat and latency
+//! snapshots ride on it too.
+//!
+//! How it waits is the process's [`WaitMode`] (`wait` in `processes.toml`):
+//! - [`blocking`]: one WaitSet that sleeps (no CPU while idle, a scheduler wake-up per hop), and
+//!   optionally a bounded spin after each wake-up, for a chain whose next stage answers within it;
+//! - [`spinning`]: poll every input and keep the timers by the clock, never sleeping.
+//!
+//! Either way the handler sees the same [`Wake`]s, so a process does not know how it waits.
+
+mod anticipate;
+mod blocking;
+mod spinning;
+mod timer_fd;
+
+use std::cell::RefCell;
+use std::time::Duration;
+
+use stair_config::processes::WaitStrategy;
+
+use crate::{Input, Runtime, clock, resources};
+
+/// Why the handler was called.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// `inputs[i]` was notified: receive from it.
+    Data(usize),
+    /// `inputs[i]` has been silent for longer than its deadline.
+    Deadline(usize),
+    /// `timers[i]` fired.
+    Timer(usize),
+}
+
+/// What the handler wants next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    Continue,
+    Stop,
+}
+
+/// How the loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Exit {
+    /// The handler returned [`Flow::Stop`].
+    Stopped,
+    /// SIGINT or SIGTERM.
+    Signal,
+}
+
+/// How the loop waits for its inputs (from [`WaitStrategy`] and `spin_window_us`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WaitMode {
+    #[default]
+    Block,
+    /// Block, but after each wake-up poll the inputs for this long (machine time) first.
+    SpinThenBlock {
+        window: Duration,
+    },
+    Spin,
+}
+
+impl WaitMode {
+    pub fn of(strategy: WaitStrategy, spin_window_us: u64) -> Self {
+        match strategy {
+            WaitStrategy::Block => Self::Block,
+            WaitStrategy::SpinThenBlock => Self::SpinThenBlock {
+                window: Duration::from_micros(spin_window_us),
+            },
+            WaitStrategy::Spin => Self::Spin,
+        }
+    }
+
+    /// The code the heartbeat reports (`ResourceUsage::wait_strategy`).
+    pub fn code(self) -> u8 {
+        match self {
+            Self::Block => 0,
+            Self::SpinThenBlock { .. } => 1,
+            Self::Spin => 2,
+        }
+    }
+}
+
+/// Calls the handler for one wake-up, with the cycle's bookkeeping around it.
+type Dispatch<'a> = dyn Fn(Wake) -> anyhow::Result<Flow> + 'a;
+
+impl Runtime {
+    /// Run until the handler stops, a termination signal arrives, or the handler fails.
+    ///
+    /// `inputs` are waited on (with their deadlines), `timers` fire periodically, both in world time
+    /// (`clock`: slowed by the run's real-time factor, if any). Each wake-up calls
+    /// `handler` once; the processing-time histograms measure from that wake-up to each publish.
+    pub fn run(
+        &self,
+        inputs: &[&dyn Input],
+        timers: &[Duration],
+        handler: impl FnMut(Wake) -> anyhow::Result<Flow>,
+    ) -> anyhow::Result<Exit> {
+        let handler = RefCell::new(handler);
+        self.telemetry
+            .borrow_mut()
+            .loop_started(resources::thread_allocations());
+        let dispatch = |wake: Wake| -> anyhow::Result<Flow> {
+            self.telemetry.borrow_mut().cycle_start_ns = clock::monotonic_ns();
+            let before = resources::thread_allocations();
+            let flow = (handler.borrow_mut())(wake);
+            let mut t = self.telemetry.borrow_mut();
+            t.cycle_start_ns = 0;
+            if let (Wake::Data(_), Some(before), Some(after)) =
+                (wake, before, resources::thread_allocations())
+            {
+                t.resources.hot_path_allocations += after - before;
+            }
+            flow
+        };
+
+        // Samples may already be queued (history, or sent before this process's listener existed and
+        // so never notified): offer every input once before waiting.
+        for i in 0..inputs.len() {
+            if dispatch(Wake::Data(i))? == Flow::Stop {
+                return Ok(Exit::Stopped);
+            }
+        }
+        match self.options.wait {
+            WaitMode::Block => blocking::run(self, inputs, timers, &dispatch, None),
+            WaitMode::SpinThenBlock { window } => {
+                blocking::run(self, inputs, timers, &dispatch, Some(window))
+            }
+            WaitMode::Spin => spinning::run(self, inputs, timers, &dispatch),
+        }
+    }
+}

@@ -1,0 +1,196 @@
+//! Waiting by polling: every input is checked in shared memory (or with one `poll` for an fd), and
+//! the core is yielded between rounds, so the processes pinned to one core take turns and a hop
+//! between them costs a context switch, not a wake-up from idle.
+//!
+//! A spinning process keeps every promise a blocked one does: its timers fire, its heartbeat and
+//! latency snapshots go out, a silent input's deadline is reported (at most one round late), and
+//! SIGINT/SIGTERM end it, so the supervisor sees a stalled spinner as fast as a stalled sleeper.
+//! It never drains its listeners: a publisher whose reader is still notified skips the
+//! notification's syscall, which is much of what spinning saves.
+
+use std::time::Duration;
+
+use iceoryx2_bb_posix::signal::SignalHandler;
+use tracing::{debug, info};
+
+use super::{Dispatch, Exit, Flow, Wake};
+use crate::{Input, Runtime, clock};
+
+/// Give the core to the next process of its run queue (returns at once when there is none).
+fn yield_core() {
+    // SAFETY: sched_yield takes no arguments and cannot fail on Linux.
+    unsafe {
+        libc::sched_yield();
+    }
+}
+
+/// One round over the inputs: dispatch each that has data. `Some(exit)` when the handler stopped.
+fn poll_round(
+    inputs: &[&dyn Input],
+    dispatch: &Dispatch<'_>,
+    on_data: &mut impl FnMut(usize),
+) -> anyhow::Result<Option<Exit>> {
+    for (i, input) in inputs.iter().enumerate() {
+        if input.has_data() {
+            on_data(i);
+            if dispatch(Wake::Data(i))? == Flow::Stop {
+                return Ok(Some(Exit::Stopped));
+            }
+        }
+    }
+    Ok(None)
+}
+
+/// After a wake-up: poll the inputs for `window` (machine time), then return to the WaitSet;
+/// `on_data(i)` for each input that had data. `Some(exit)` when the handler stopped or a
+/// termination signal came.
+pub(super) fn poll_for(
+    rt: &Runtime,
+    inputs: &[&dyn Input],
+    dispatch: &Dispatch<'_>,
+    window: Duration,
+    on_data: &mut dyn FnMut(usize),
+) -> anyhow::Result<Option<Exit>> {
+    let end = clock::machine_monotonic_ns() + window.as_nanos() as u64;
+    loop {
+        if SignalHandler::termination_requested() {
+            info!(process = rt.name(), "termination requested");
+            return Ok(Some(Exit::Signal));
+        }
+        let mut any = false;
+        let found = poll_round(inputs, dispatch, &mut |i| {
+            any = true;
+            on_data(i);
+        })?;
+        if let Some(exit) = found {
+            return Ok(Some(exit));
+        }
+        if !any {
+            if clock::machine_monotonic_ns() >= end {
+                return Ok(None);
+            }
+            yield_core();
+        }
+    }
+}
+
+/// A periodic duty kept by the clock (world time, like the WaitSet's intervals).
+#[derive(Debug, Clone, Copy)]
+struct Every {
+    period_ns: u64,
+    next_ns: u64,
+}
+
+impl Every {
+    fn new(period: Duration, now: u64) -> Self {
+        let period_ns = (period.as_nanos() as u64).max(1);
+        Self {
+            period_ns,
+            next_ns: now + period_ns,
+        }
+    }
+
+    /// Due at `now`? Then schedule the next one (one firing for any number of missed periods).
+    fn due(&mut self, now: u64) -> bool {
+        if now < self.next_ns {
+            return false;
+        }
+        self.next_ns += self.period_ns;
+        if self.next_ns <= now {
+            self.next_ns = now + self.period_ns;
+        }
+        true
+    }
+}
+
+/// An input's deadline: missed when neither data nor a report came for `deadline_ns`.
+#[derive(Debug, Clone, Copy)]
+struct Silence {
+    deadline_ns: u64,
+    since_ns: u64,
+}
+
+pub(super) fn run(
+    rt: &Runtime,
+    inputs: &[&dyn Input],
+    timers: &[Duration],
+    dispatch: &Dispatch<'_>,
+) -> anyhow::Result<Exit> {
+    let now = clock::monotonic_ns();
+    let mut timers: Vec<Every> = timers.iter().map(|t| Every::new(*t, now)).collect();
+    let mut heartbeat = Every::new(rt.options.heartbeat_period, now);
+    let mut latency = Every::new(rt.options.latency_period, now);
+    let mut silences: Vec<Option<Silence>> = inputs
+        .iter()
+        .map(|i| {
+            i.deadline().map(|d| Silence {
+                deadline_ns: d.as_nanos() as u64,
+                since_ns: now,
+            })
+        })
+        .collect();
+    debug!(process = rt.name(), "spinning on {} inputs", inputs.len());
+    loop {
+        if SignalHandler::termination_requested() {
+            info!(process = rt.name(), "termination requested");
+            return Ok(Exit::Signal);
+        }
+        let mut any = false;
+        let received_at = clock::monotonic_ns();
+        let exit = poll_round(inputs, dispatch, &mut |i| {
+            any = true;
+            if let Some(s) = silences[i].as_mut() {
+                s.since_ns = received_at;
+            }
+        })?;
+        if let Some(exit) = exit {
+            return Ok(exit);
+        }
+        let now = clock::monotonic_ns();
+        for (i, t) in timers.iter_mut().enumerate() {
+            if t.due(now) && dispatch(Wake::Timer(i))? == Flow::Stop {
+                return Ok(Exit::Stopped);
+            }
+        }
+        for (i, s) in silences.iter_mut().enumerate() {
+            if let Some(s) = s
+                && now.saturating_sub(s.since_ns) >= s.deadline_ns
+            {
+                // Reported again after each further deadline of silence, as the WaitSet does.
+                s.since_ns = now;
+                rt.telemetry.borrow_mut().deadline_misses += 1;
+                debug!(input = inputs[i].name(), "input deadline missed");
+                if dispatch(Wake::Deadline(i))? == Flow::Stop {
+                    return Ok(Exit::Stopped);
+                }
+            }
+        }
+        if heartbeat.due(now) {
+            rt.publish_heartbeat()?;
+        }
+        if latency.due(now) {
+            rt.publish_latency()?;
+        }
+        if !any {
+            yield_core();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_periodic_duty_fires_once_per_period_and_once_after_a_stall() {
+        let mut e = Every::new(Duration::from_nanos(100), 0);
+        assert!(!e.due(99));
+        assert!(e.due(100));
+        assert!(!e.due(150));
+        assert!(e.due(200));
+        // Stalled for ten periods: one firing, then back on a period from now.
+        assert!(e.due(1_250));
+        assert!(!e.due(1_300));
+        assert!(e.due(1_350));
+    }
+}

@@ -1,0 +1,433 @@
+//! `stairctl bench chain`: the hot chain (gyro frame -> CAN owner -> estimator -> controller ->
+//! actuator gate) as four processes on the project's runtime, at the gyro's rate, once per wait
+//! strategy; beside it, in the same run, bare iceoryx2 with the same strategy and Cyclone DDS's
+//! `ddsperf` one-way where it is installed.
+//!
+//! Layout: the source (the gyro board's stand-in) on `--source-core`, the three hot stages on
+//! `--hot-core`, all at one SCHED_FIFO priority where the OS grants it (a spinning stage yields
+//! its core only to stages of its own priority). Each strategy is measured after a warm-up:
+//! its histograms are the difference of two snapshots, its CPU the difference of two heartbeats.
+
+mod dds;
+pub mod stage;
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use hdrhistogram::Histogram;
+use iceoryx2::prelude::*;
+use serde::Serialize;
+use shm_types::topics::{self, bench};
+use shm_types::{Heartbeat, LatencySnapshot};
+use stair_config::ConfigDir;
+use stair_config::ipc::IpcConfig;
+use stair_config::processes::WaitStrategy;
+use stair_runtime::{LatencySummary, Runtime, realtime};
+
+use self::stage::Stage;
+use super::ipc::{BareSender, Pacer, Peer};
+use super::peer::Path;
+use crate::cmd::latency::{LatencyBook, Latest, Percentiles};
+
+const STRATEGIES: [WaitStrategy; 3] = [
+    WaitStrategy::Block,
+    WaitStrategy::SpinThenBlock,
+    WaitStrategy::Spin,
+];
+/// The hot stages' one priority, the source's above it (the gyro board is hardware).
+const HOT_PRIORITY: u8 = 80;
+const SOURCE_PRIORITY: u8 = 85;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Loops measured per strategy (after a warm-up of a fifth as many).
+    #[arg(long, default_value_t = 5000)]
+    count: u64,
+    /// The source's rate, Hz (the robot's gyro board: 200; the bench: 1000).
+    #[arg(long, default_value_t = 1000.0)]
+    rate_hz: f64,
+    /// Only these strategies (default: all three).
+    #[arg(long, value_parser = stage::parse_wait)]
+    strategy: Vec<WaitStrategy>,
+    /// The spin window of `spin_then_block`, us.
+    #[arg(long, default_value_t = 150)]
+    spin_window_us: u64,
+    #[arg(long, default_value_t = 1)]
+    hot_core: usize,
+    #[arg(long, default_value_t = 0)]
+    source_core: usize,
+    /// Leave out bare iceoryx2 and DDS.
+    #[arg(long)]
+    no_peers: bool,
+    /// Print one JSON object instead of the tables.
+    #[arg(long)]
+    json: bool,
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+/// One strategy's chain.
+#[derive(Debug, Serialize)]
+pub struct ChainResult {
+    /// Sensor receipt at the CAN owner to the CAN write at its gate.
+    #[serde(rename = "loop")]
+    pub loop_: Percentiles,
+    /// Publish to receive, per hop (`"<topic> -> <stage>"`).
+    pub hops: BTreeMap<String, Percentiles>,
+    /// Publish to the receiving stage's wake-up (or poll), per hop.
+    pub wake: BTreeMap<String, Percentiles>,
+    /// What each publish cost its publisher (send and notify).
+    pub notify: BTreeMap<String, Percentiles>,
+    /// CPU of the three hot stages together, % of one core.
+    pub cpu_percent: f64,
+    pub cpu_percent_by_stage: BTreeMap<String, f64>,
+    /// Allocations while handling data in the hot stages during the measurement (must be 0).
+    pub hot_path_allocations: u64,
+    /// Page faults of the hot stages during the measurement.
+    pub page_faults: u64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct Peers {
+    /// One hop of bare iceoryx2 (publish, notify, receive) by strategy; `spin_then_block` is
+    /// measured as `block`: a bare hop has no chain whose answer a window could catch.
+    pub iceoryx2_bare: BTreeMap<String, Percentiles>,
+    /// Cyclone DDS one-way (`ddsperf` round trip / 2, 12 B), when installed.
+    pub dds: Option<Percentiles>,
+    /// Why `dds` is missing.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dds_absent: Option<String>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct Report {
+    #[serde(flatten)]
+    pub strategies: BTreeMap<String, ChainResult>,
+    pub peers: Peers,
+    pub setup: serde_json::Value,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let dir = ConfigDir::discover(args.config.as_deref())?;
+    let strategies = if args.strategy.is_empty() {
+        STRATEGIES.to_vec()
+    } else {
+        args.strategy.clone()
+    };
+    let mut report = Report {
+        strategies: BTreeMap::new(),
+        peers: Peers {
+            iceoryx2_bare: BTreeMap::new(),
+            dds: None,
+            dds_absent: None,
+        },
+        setup: serde_json::json!({
+            "rate_hz": args.rate_hz,
+            "count": args.count,
+            "hot_core": args.hot_core,
+            "source_core": args.source_core,
+            "hot_priority": HOT_PRIORITY,
+            "spin_window_us": args.spin_window_us,
+            "cores_online": std::thread::available_parallelism().map_or(0, |n| n.get()),
+        }),
+    };
+    for (k, s) in strategies.iter().enumerate() {
+        if !args.json {
+            eprintln!("chain: {} ...", s.name());
+        }
+        let r = run_chain(&dir, &args, *s, k)?;
+        report.strategies.insert(s.name().to_string(), r);
+    }
+    if !args.no_peers {
+        for s in &strategies {
+            if !args.json {
+                eprintln!("bare iceoryx2: {} ...", s.name());
+            }
+            let p = run_bare(&dir, &args, *s)?;
+            report.peers.iceoryx2_bare.insert(s.name().to_string(), p);
+        }
+        match dds::one_way(&args) {
+            Ok(p) => report.peers.dds = Some(p),
+            Err(why) => report.peers.dds_absent = Some(why),
+        }
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_report(&report);
+    }
+    Ok(())
+}
+
+/// The children of one measurement: terminated (SIGTERM, then reaped) however it ends.
+struct Children(Vec<Child>);
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for c in &self.0 {
+            // SAFETY: kill with a child's pid and a valid signal.
+            unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
+        }
+        let deadline = Instant::now() + Duration::from_secs(3);
+        for c in &mut self.0 {
+            while c.try_wait().ok().flatten().is_none() && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn spawn_stage(
+    dir: &ConfigDir,
+    args: &Args,
+    prefix: &str,
+    stage: Stage,
+    wait: WaitStrategy,
+) -> anyhow::Result<Child> {
+    let (core, priority, wait, window) = match stage {
+        Stage::Source => (args.source_core, SOURCE_PRIORITY, WaitStrategy::Block, 0),
+        _ => {
+            let window = if wait == WaitStrategy::SpinThenBlock {
+                args.spin_window_us
+            } else {
+                0
+            };
+            (args.hot_core, HOT_PRIORITY, wait, window)
+        }
+    };
+    let stage_arg = match stage {
+        Stage::Source => "source",
+        Stage::Acq => "acq",
+        Stage::Estimator => "estimator",
+        Stage::Controller => "controller",
+    };
+    Command::new(std::env::current_exe()?)
+        .args(["bench", "chain-stage", "--stage", stage_arg, "--prefix", prefix])
+        .args(["--wait", wait.name(), "--spin-window-us", &window.to_string()])
+        .args(["--core", &core.to_string(), "--priority", &priority.to_string()])
+        .args(["--rate-hz", &args.rate_hz.to_string()])
+        .arg("--config")
+        .arg(dir.root())
+        .stdout(Stdio::null())
+        .spawn()
+        .with_context(|| format!("starting bench stage {stage_arg}"))
+}
+
+/// What the observer has seen of the chain so far.
+#[derive(Default)]
+struct Seen {
+    book: LatencyBook,
+    heartbeats: BTreeMap<String, Heartbeat>,
+}
+
+impl Seen {
+    fn loops(&self) -> u64 {
+        self.latest()
+            .iter()
+            .find(|((_, kind, _), _)| *kind == "loop")
+            .map_or(0, |(_, h)| h.len())
+    }
+
+    fn latest(&self) -> Latest {
+        self.book.merged()
+    }
+}
+
+fn run_chain(dir: &ConfigDir, args: &Args, wait: WaitStrategy, k: usize) -> anyhow::Result<ChainResult> {
+    let mut ipc: IpcConfig = dir.load("ipc.toml")?;
+    ipc.prefix = format!("bch{}s{k}_", std::process::id());
+    let mut children = Children(Vec::new());
+    for stage in [Stage::Acq, Stage::Estimator, Stage::Controller, Stage::Source] {
+        children.0.push(spawn_stage(dir, args, &ipc.prefix, stage, wait)?);
+    }
+    let observer = Runtime::observer("bench-chain-observer", &ipc)?;
+    let latency = observer.subscriber(&topics::LATENCY, None)?;
+    let heartbeats = observer.subscriber(&topics::HEARTBEAT, None)?;
+    let mut seen = Seen::default();
+    let mut drain = |seen: &mut Seen| -> anyhow::Result<()> {
+        while let Some(s) = latency.receive()? {
+            let snap: LatencySnapshot = *s;
+            seen.book.add(&snap);
+        }
+        while let Some(h) = heartbeats.receive()? {
+            seen.heartbeats.insert(h.process.as_str().to_string(), *h);
+        }
+        Ok(())
+    };
+    let warm_up = (args.count / 5).max(50);
+    let patience = Duration::from_secs_f64(10.0 + 3.0 * (warm_up + args.count) as f64 / args.rate_hz);
+    let started = Instant::now();
+    let mut wait_for =
+        |seen: &mut Seen, drain: &mut dyn FnMut(&mut Seen) -> anyhow::Result<()>, loops: u64| {
+            while seen.loops() < loops {
+                anyhow::ensure!(
+                    started.elapsed() < patience,
+                    "the {} chain measured {} of {loops} loops in {:.0} s",
+                    wait.name(),
+                    seen.loops(),
+                    patience.as_secs_f64()
+                );
+                for c in &mut children.0 {
+                    if let Some(status) = c.try_wait()? {
+                        anyhow::bail!("a bench stage exited: {status}");
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(50));
+                drain(seen)?;
+            }
+            Ok(())
+        };
+    wait_for(&mut seen, &mut drain, warm_up)?;
+    let (before, hb_before, t0) = (seen.latest(), seen.heartbeats.clone(), Instant::now());
+    wait_for(&mut seen, &mut drain, warm_up + args.count)?;
+    // The newest snapshots and heartbeats lag by up to a period: take them once more.
+    std::thread::sleep(Duration::from_millis(300));
+    drain(&mut seen)?;
+    let (after, hb_after, wall) = (seen.latest(), seen.heartbeats.clone(), t0.elapsed());
+    drop(children);
+    drop((latency, heartbeats, observer));
+    stair_runtime::iceoryx::remove_prefix_leftovers(&ipc.prefix)?;
+    Ok(chain_result(&before, &after, &hb_before, &hb_after, wall))
+}
+
+fn chain_result(
+    before: &Latest,
+    after: &Latest,
+    hb_before: &BTreeMap<String, Heartbeat>,
+    hb_after: &BTreeMap<String, Heartbeat>,
+    wall: Duration,
+) -> ChainResult {
+    let window = |key: &(String, &'static str, String), h: &Histogram<u64>| -> Percentiles {
+        let mut h = h.clone();
+        if let Some(b) = before.get(key) {
+            let _ = h.subtract(b);
+        }
+        LatencySummary::of(&h).into()
+    };
+    let hot = |process: &str| process != Stage::Source.name();
+    let mut r = ChainResult {
+        loop_: Percentiles::from(LatencySummary::of(&stair_runtime::telemetry::new_histogram())),
+        hops: BTreeMap::new(),
+        wake: BTreeMap::new(),
+        notify: BTreeMap::new(),
+        cpu_percent: 0.0,
+        cpu_percent_by_stage: BTreeMap::new(),
+        hot_path_allocations: 0,
+        page_faults: 0,
+    };
+    for (key, h) in after {
+        let (process, kind, channel) = key;
+        let chain_topic = [
+            topics::CAN_BUS.name,
+            topics::GYRO.name,
+            topics::ATTITUDE.name,
+            topics::TRACK_COMMAND.name,
+        ]
+        .contains(&channel.as_str());
+        let p = window(key, h);
+        match *kind {
+            "loop" => r.loop_ = p,
+            "hop" if chain_topic => {
+                r.hops.insert(format!("{channel} -> {process}"), p);
+            }
+            "wake" if chain_topic => {
+                r.wake.insert(format!("{channel} -> {process}"), p);
+            }
+            "notify" if chain_topic && hot(process) => {
+                r.notify.insert(format!("{process}: {channel}"), p);
+            }
+            _ => {}
+        }
+    }
+    for (process, a) in hb_after.iter().filter(|(p, _)| hot(p)) {
+        let Some(b) = hb_before.get(process) else { continue };
+        let cpu =
+            a.resources.cpu_ns.saturating_sub(b.resources.cpu_ns) as f64 / wall.as_nanos() as f64 * 100.0;
+        r.cpu_percent += cpu;
+        r.cpu_percent_by_stage.insert(process.clone(), cpu);
+        r.hot_path_allocations += a
+            .resources
+            .hot_path_allocations
+            .saturating_sub(b.resources.hot_path_allocations);
+        r.page_faults += (a.resources.page_faults_minor + a.resources.page_faults_major)
+            .saturating_sub(b.resources.page_faults_minor + b.resources.page_faults_major);
+    }
+    r
+}
+
+/// One bare iceoryx2 hop, source core to hot core, at the chain's rate.
+fn run_bare(dir: &ConfigDir, args: &Args, wait: WaitStrategy) -> anyhow::Result<Percentiles> {
+    let mut ipc: IpcConfig = dir.load("ipc.toml")?;
+    ipc.prefix = format!("bchb{}{}_", std::process::id(), wait.name().len());
+    let peer = Peer::spawn(
+        Path::Bare,
+        args.hot_core,
+        &ipc.prefix,
+        dir,
+        wait == WaitStrategy::Spin,
+    )?;
+    realtime::apply("bench-chain-bare-pub", &[args.source_core], 0, false);
+    let config = stair_runtime::iceoryx::iceoryx2_config(&ipc)?;
+    let node = NodeBuilder::new()
+        .name(&"bench-chain-bare-pub".try_into()?)
+        .config(&config)
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let sender = BareSender::new(&node, &bench::SMALL_BARE)?;
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while sender.subscribers() == 0 {
+        anyhow::ensure!(
+            Instant::now() < deadline,
+            "the bare peer did not connect within 10 s"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // Let the frame topic connect too, so the peer never waits on it.
+    std::thread::sleep(Duration::from_millis(50));
+    let mut pacer = Pacer::new(Duration::from_secs_f64(1.0 / args.rate_hz));
+    pacer.repeat((args.count / 5).max(50) as usize + args.count as usize, || {
+        sender.send(1)
+    })?;
+    std::thread::sleep(Duration::from_millis(50));
+    let (small, _frame) = peer.finish()?;
+    drop((sender, node));
+    stair_runtime::iceoryx::remove_prefix_leftovers(&ipc.prefix)?;
+    Ok(LatencySummary::of(&small).into())
+}
+
+fn print_report(r: &Report) {
+    let row = |name: &str, p: &Percentiles| {
+        println!(
+            "  {name:44} {:>7} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
+            p.count, p.p50_us, p.p99_us, p.p999_us, p.max_us
+        );
+    };
+    for (name, c) in &r.strategies {
+        println!(
+            "{name}: cpu {:.1} % of a core (hot stages), {} hot-path allocations, {} page faults",
+            c.cpu_percent, c.hot_path_allocations, c.page_faults
+        );
+        println!(
+            "  {:44} {:>7} {:>9} {:>9} {:>9} {:>9}",
+            "", "count", "p50 us", "p99 us", "p99.9 us", "max us"
+        );
+        row("loop", &c.loop_);
+        for (hop, p) in &c.hops {
+            row(hop, p);
+        }
+    }
+    println!("peers");
+    for (name, p) in &r.peers.iceoryx2_bare {
+        row(&format!("iceoryx2 bare, one hop, {name}"), p);
+    }
+    match (&r.peers.dds, &r.peers.dds_absent) {
+        (Some(p), _) => row("Cyclone DDS ddsperf, one-way", p),
+        (None, Some(why)) => println!("  Cyclone DDS: {why}"),
+        _ => {}
+    }
+}
