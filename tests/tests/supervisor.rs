@@ -54,8 +54,23 @@ fn a_killed_process_is_restarted_within_500_ms() {
 
 #[test]
 fn a_stopped_process_is_detected_by_its_heartbeat_deadline_and_restarted() {
-    let mut rig = Rig::start("stop", &set_toml(0, ""));
+    a_stopped_worker_is_replaced("stop", "");
+}
+
+/// A spinning process keeps its heartbeat on the clock, so a stopped one is found by the same
+/// deadline as a sleeping one; and it ends on the supervisor's SIGTERM (`rig.finish`).
+#[test]
+fn a_stopped_spinning_process_is_detected_as_fast_as_a_sleeping_one() {
+    let wait = a_stopped_worker_is_replaced("stopspin", "cores = [0]\nwait = \"spin\"\n");
+    assert_eq!(wait, "spin");
+}
+
+/// SIGSTOP the worker (set up with `extra` keys): the supervisor finds it hung by its heartbeat
+/// deadline and replaces it. Returns the wait strategy its heartbeat reported.
+fn a_stopped_worker_is_replaced(name: &str, extra: &str) -> &'static str {
+    let mut rig = Rig::start(name, &set_toml(0, extra));
     assert!(rig.wait(Duration::from_secs(5), |s| s.last("worker").is_some()));
+    let wait = rig.seen.last("worker").unwrap().resources.wait_strategy_name();
     let old = rig.pid("worker");
     let t0 = clock::monotonic_ns();
     assert!(procs::signal(old, libc::SIGSTOP));
@@ -64,7 +79,7 @@ fn a_stopped_process_is_detected_by_its_heartbeat_deadline_and_restarted() {
     }));
     let detected = rig.seen.replacement("worker", old, t0).unwrap().0 - t0;
     eprintln!(
-        "SIGSTOP -> new instance heartbeating: {:.1} ms (deadline 150 ms)",
+        "{wait}: SIGSTOP -> new instance heartbeating: {:.1} ms (deadline 150 ms)",
         ms(detected)
     );
     // Detected through the deadline (150 ms after the last heartbeat, at most 50 ms before the
@@ -75,6 +90,7 @@ fn a_stopped_process_is_detected_by_its_heartbeat_deadline_and_restarted() {
     assert_eq!(rig.instances("worker").len(), 1);
     assert!(rig.log_text().contains("hung"));
     rig.finish();
+    wait
 }
 
 /// A stop shorter than the heartbeat deadline is no hang: after SIGCONT the same instance carries

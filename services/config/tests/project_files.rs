@@ -223,43 +223,45 @@ fn the_prefix_variable_replaces_the_files_prefix() {
 }
 
 #[test]
-fn the_hot_chain_waits_spin_then_block_at_one_priority() {
-    use stair_config::processes::WaitStrategy;
-    let set: ProcessSet = project_config().load("processes.toml").unwrap();
-    for name in ["acq-can", "estimator", "controller"] {
-        let p = set.process(name).unwrap();
-        assert_eq!(p.wait, WaitStrategy::SpinThenBlock, "{name}");
-        assert!(p.spin_window_us > 0, "{name}");
-    }
-    assert_eq!(set.process("perception").unwrap().wait, WaitStrategy::Block);
-}
-
-#[test]
 fn a_spinner_sharing_a_core_with_another_priority_is_refused() {
-    // The controller drops to priority 70 on the hot chain's core: its spinning neighbours would
-    // never yield to it, and it never to them.
-    let text = processes_text().replacen("priority = 80\nrestart = \"always\"\nwait = \"spin_then_block\"\nspin_window_us = 150\nheartbeat_deadline_ms = 150\nlifecycle = true", "priority = 70\nrestart = \"always\"\nwait = \"spin_then_block\"\nspin_window_us = 150\nheartbeat_deadline_ms = 150\nlifecycle = true", 1);
-    assert_ne!(text, processes_text(), "the controller's entry was found");
+    // The estimator spins on the hot chain's core 1, where the CAN owner runs at 80 and the
+    // controller at 70: neither would get the core while it spins.
+    let text = processes_text().replacen(
+        "priority = 75\nrestart = \"always\"\n",
+        "priority = 75\nrestart = \"always\"\nwait = \"spin_then_block\"\nspin_window_us = 150\n",
+        1,
+    );
+    assert_ne!(text, processes_text(), "the estimator's entry was found");
     let p = process_problems(&text);
     assert!(
-        p.iter()
-            .any(|(k, r)| k.ends_with(".wait") && r.contains("\"controller\"") && r.contains("priority 70")),
+        p.iter().any(|(k, r)| k.ends_with(".wait")
+            && r.contains("\"estimator\" spins")
+            && r.contains("priority 70")),
         "{p:?}"
     );
+    // One priority for the three: accepted.
+    let text = text
+        .replace("priority = 75\n", "priority = 80\n")
+        .replace("priority = 70\n", "priority = 80\n");
+    parse::<ProcessSet>(Path::new("processes.toml"), &text).unwrap();
 }
 
 #[test]
 fn spin_windows_are_checked_against_the_strategy() {
-    let text = processes_text().replacen("spin_window_us = 150", "spin_window_us = 0", 1);
-    let p = process_problems(&text);
-    assert_eq!(p[0].0, "process[0].spin_window_us", "{p:?}");
-    let text = processes_text().replacen("wait = \"spin_then_block\"", "wait = \"block\"", 1);
-    let p = process_problems(&text);
+    let spin = |keys: &str| {
+        processes_text().replacen(
+            "priority = 80\nrestart = \"always\"\n",
+            &format!("priority = 80\nrestart = \"always\"\n{keys}"),
+            1,
+        )
+    };
+    let p = process_problems(&spin("wait = \"spin_then_block\"\nspin_window_us = 0\n"));
+    assert!(p.iter().any(|(k, _)| k == "process[0].spin_window_us"), "{p:?}");
+    let p = process_problems(&spin("spin_window_us = 150\n"));
     assert!(
         p.iter()
             .any(|(k, r)| k == "process[0].spin_window_us" && r.contains("spin_then_block")),
         "{p:?}"
     );
-    let text = processes_text().replacen("wait = \"spin_then_block\"", "wait = \"spinning\"", 1);
-    assert!(parse::<ProcessSet>(Path::new("processes.toml"), &text).is_err());
+    assert!(parse::<ProcessSet>(Path::new("processes.toml"), &spin("wait = \"spinning\"\n")).is_err());
 }

@@ -187,6 +187,7 @@ impl<T: Message> Publisher<T> {
             topic: self.topic,
             reason: reason(e),
         })?;
+        crate::resources::loan_made();
         // SAFETY: `Message` guarantees the all-zero pattern is a valid T; the loan is exclusively ours.
         let sample = unsafe {
             core::ptr::write_bytes(uninit.payload_mut().as_mut_ptr(), 0, 1);

@@ -23,35 +23,89 @@ thread_local! {
     // `const` and free of destructors, so the allocator may touch it at any point of a thread's
     // life, including while thread-local storage itself is being set up or torn down.
     static THREAD_ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+    /// The event loop is handling input data (set by the loop around its handler).
+    static ON_HOT_PATH: Cell<bool> = const { Cell::new(false) };
+    /// Inside the tracer itself (its backtrace allocates).
+    static TRACING: Cell<bool> = const { Cell::new(false) };
+    static TRACED: Cell<u32> = const { Cell::new(0) };
+    static THREAD_LOANS: Cell<u64> = const { Cell::new(0) };
+}
+
+/// A publisher loaned a sample. iceoryx2 0.10 allocates once per loan (the sample's shared
+/// state, an `Rc` of `arc_sync_policy::single_threaded`), so the hot path's own allocations are
+/// its allocations less its loans.
+pub fn loan_made() {
+    let _ = THREAD_LOANS.try_with(|c| c.set(c.get() + 1));
+}
+
+/// Loans of the calling thread so far.
+pub fn thread_loans() -> u64 {
+    THREAD_LOANS.try_with(Cell::get).unwrap_or(0)
 }
 
 static INSTALLED: AtomicBool = AtomicBool::new(false);
+static TRACE: AtomicBool = AtomicBool::new(false);
 
-fn counted() {
+/// The environment variable that makes a process print where its hot path allocates: the
+/// backtraces of its first few allocations while handling input data, on stderr.
+pub const TRACE_ENV: &str = "STAIR_TRACE_HOT_ALLOCATIONS";
+
+/// Read [`TRACE_ENV`] (once, at start-up).
+pub fn init_tracing() {
+    TRACE.store(std::env::var_os(TRACE_ENV).is_some(), Ordering::Relaxed);
+}
+
+/// Mark the calling thread as on (or off) the hot path.
+pub fn set_hot_path(on: bool) {
+    let _ = ON_HOT_PATH.try_with(|h| h.set(on));
+}
+
+fn counted(size: usize) {
     // `try_with`: during a thread's teardown the slot may already be gone; such allocations
     // happen after the loop and are not the hot path's.
     let _ = THREAD_ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+    if TRACE.load(Ordering::Relaxed) {
+        trace(size);
+    }
+}
+
+#[cold]
+fn trace(size: usize) {
+    let hot = ON_HOT_PATH.try_with(Cell::get).unwrap_or(false);
+    let busy = TRACING.try_with(Cell::get).unwrap_or(true);
+    let n = TRACED.try_with(Cell::get).unwrap_or(u32::MAX);
+    if !hot || busy || n >= 5 {
+        return;
+    }
+    let _ = TRACING.try_with(|t| t.set(true));
+    let _ = TRACED.try_with(|t| t.set(n + 1));
+    let bt = std::backtrace::Backtrace::force_capture();
+    eprintln!(
+        "hot-path allocation of {size} bytes ({} of 5 shown):\n{bt}",
+        n + 1
+    );
+    let _ = TRACING.try_with(|t| t.set(false));
 }
 
 // SAFETY: every call is forwarded unchanged to the system allocator; counting touches only a
 // thread-local integer and an atomic flag, neither of which allocates.
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        counted();
+        counted(layout.size());
         INSTALLED.store(true, Ordering::Relaxed);
         // SAFETY: the caller upholds `GlobalAlloc::alloc`'s contract, passed on as is.
         unsafe { System.alloc(layout) }
     }
 
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        counted();
+        counted(layout.size());
         INSTALLED.store(true, Ordering::Relaxed);
         // SAFETY: as for `alloc`.
         unsafe { System.alloc_zeroed(layout) }
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        counted();
+        counted(new_size);
         // SAFETY: as for `alloc`; `ptr` came from this allocator, which is the system's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }

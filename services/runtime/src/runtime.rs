@@ -101,6 +101,7 @@ impl Runtime {
         let _ = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
         // The run's time scale first: every stamp from here on is world time.
         crate::clock::init()?;
+        resources::init_tracing();
         let realtime = realtime::apply(name, &options.cores, options.priority, options.lock_memory);
         let config = crate::iceoryx::iceoryx2_config(ipc)?;
         let node_err = |e: String| RuntimeError::Node {

@@ -67,8 +67,11 @@ pub struct ResourceUsage {
     pub page_faults_major: u64,
     /// CPU time (user + system) since the process started, ns.
     pub cpu_ns: u64,
-    /// Heap allocations made while handling input data (the hot path), since the loop started.
+    /// Heap allocations made while handling input data (the hot path), since the loop started,
+    /// beyond the one iceoryx2 0.10 makes per loaned sample (those are `hot_path_loans`).
     pub hot_path_allocations: u64,
+    /// Samples loaned (published) while handling input data, since the loop started.
+    pub hot_path_loans: u64,
     /// Heap allocations of the event loop's thread since the loop started, everything included
     /// (heartbeats, latency snapshots, the WaitSet).
     pub loop_allocations: u64,

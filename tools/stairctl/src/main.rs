@@ -24,6 +24,10 @@ pub(crate) fn cli_command() -> clap::Command {
     <Cli as clap::CommandFactory>::command()
 }
 
+/// Counts allocations: the bench's stages run in this binary and report them like the set does.
+#[global_allocator]
+static ALLOC: stair_runtime::CountingAllocator = stair_runtime::CountingAllocator;
+
 /// Exit codes: see [`exit`] and the README's table.
 fn main() -> ExitCode {
     stair_runtime::init_logging();

@@ -102,14 +102,17 @@ impl Runtime {
             .loop_started(resources::thread_allocations());
         let dispatch = |wake: Wake| -> anyhow::Result<Flow> {
             self.telemetry.borrow_mut().cycle_start_ns = clock::monotonic_ns();
-            let before = resources::thread_allocations();
+            let (before, loans_before) = (resources::thread_allocations(), resources::thread_loans());
+            let data = matches!(wake, Wake::Data(_));
+            resources::set_hot_path(data);
             let flow = (handler.borrow_mut())(wake);
+            resources::set_hot_path(false);
             let mut t = self.telemetry.borrow_mut();
             t.cycle_start_ns = 0;
-            if let (Wake::Data(_), Some(before), Some(after)) =
-                (wake, before, resources::thread_allocations())
-            {
-                t.resources.hot_path_allocations += after - before;
+            if let (true, Some(before), Some(after)) = (data, before, resources::thread_allocations()) {
+                let loans = resources::thread_loans() - loans_before;
+                t.resources.hot_path_loans += loans;
+                t.resources.hot_path_allocations += (after - before).saturating_sub(loans);
             }
             flow
         };

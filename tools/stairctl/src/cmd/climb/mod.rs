@@ -247,6 +247,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             return Err(e);
         }
         let restarts = watch.restarts();
+        let resources = watch.resources();
         let book = watch.finish()?;
         if let Some(rec) = recorder {
             let stats = rec.finish()?;
@@ -254,7 +255,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 eprintln!("recorded {} messages into recording.mcap", stats.written());
             }
         }
-        (book, restarts, records)
+        (book, restarts, resources, records)
     };
     let leftovers = stair_runtime::iceoryx::remove_prefix_leftovers(&prefix).unwrap_or_default();
     if !leftovers.is_empty() {
@@ -264,7 +265,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
 
-    let (book, restarts, chaos) = outcome;
+    let (book, restarts, resources, chaos) = outcome;
     let latest = book.merged();
     let report = LatencyReport::of(&latest);
     write_hlog(&run_dir.join("latency.hlog"), &book)?;
@@ -285,6 +286,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         wall_contacts: simulator.get("wall_contacts").and_then(serde_json::Value::as_u64),
         landing_speed_m_s: f("landing_speed_m_s"),
         restarts,
+        resources,
         latency: report.hops.clone(),
         processing: report.processing.clone(),
         notify: report.notify.clone(),

@@ -94,6 +94,8 @@ pub struct Summary {
     pub landing_speed_m_s: Option<f64>,
     /// Restarts per process (pids each heartbeated under, less one).
     pub restarts: BTreeMap<String, u64>,
+    /// Per process, while the robot climbed: CPU, page faults, allocations, how it waits.
+    pub resources: BTreeMap<String, super::watch::ClimbResources>,
     /// Per hop and `loop`, each with count and percentiles.
     pub latency: BTreeMap<String, Percentiles>,
     pub processing: BTreeMap<String, Percentiles>,

@@ -17,6 +17,23 @@ use stair_runtime::{Received, Runtime, Subscriber};
 
 use crate::cmd::latency::LatencyBook;
 
+/// A process's cost while the robot climbed (see [`Watch::resources`]).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ClimbResources {
+    pub wait_strategy: &'static str,
+    pub memory_locked: bool,
+    /// % of one core.
+    pub cpu_percent: f64,
+    pub page_faults: u64,
+    /// Allocations while handling input data beyond iceoryx2's one per loaned sample; `None`
+    /// where the binary does not count them.
+    pub hot_path_allocations: Option<u64>,
+    /// Samples published while handling input data (each one allocation inside iceoryx2 0.10).
+    pub hot_path_loans: u64,
+    /// Every allocation of the event loop's thread (heartbeats, snapshots, the WaitSet included).
+    pub loop_allocations: Option<u64>,
+}
+
 /// The robot counts as moving above this ground speed (m/s): the start of a plan's clock.
 const MOVING_M_S: f64 = 0.05;
 
@@ -42,6 +59,11 @@ pub struct Watch {
     /// Every pid each process heartbeated under, in order of appearance.
     pub pids: BTreeMap<String, Vec<u32>>,
     pub latest_heartbeat: BTreeMap<String, Heartbeat>,
+    /// Each process's heartbeat when the robot first moved, and when that was: the start of the
+    /// steady state its resource usage is judged over.
+    pub heartbeat_when_moving: Option<(BTreeMap<String, Heartbeat>, std::time::Instant)>,
+    /// When the newest heartbeat arrived.
+    latest_heartbeat_at: Option<std::time::Instant>,
     pub latency: LatencyBook,
 }
 
@@ -78,6 +100,8 @@ impl Watch {
             last_command_ns: None,
             pids: BTreeMap::new(),
             latest_heartbeat: BTreeMap::new(),
+            heartbeat_when_moving: None,
+            latest_heartbeat_at: None,
             latency: LatencyBook::default(),
         })
     }
@@ -164,11 +188,56 @@ impl Watch {
                 seen.new_pids.push((name.clone(), s.pid, s.header().published_ns));
             }
             self.latest_heartbeat.insert(name, *s);
+            self.latest_heartbeat_at = Some(std::time::Instant::now());
         }
         while let Some(s) = self.snapshots.receive()? {
             self.latency.add(&s);
         }
+        if self.moving_since_ns.is_some() && self.heartbeat_when_moving.is_none() {
+            let at = self
+                .latest_heartbeat
+                .iter()
+                .map(|(name, hb)| (name.clone(), *hb))
+                .collect();
+            self.heartbeat_when_moving = Some((at, std::time::Instant::now()));
+        }
         Ok(seen)
+    }
+
+    /// What each process cost while the robot climbed: from its heartbeat when the robot first
+    /// moved to its newest one (a process restarted in between is left out: its counters began
+    /// again).
+    pub fn resources(&self) -> BTreeMap<String, ClimbResources> {
+        let Some((at, since)) = &self.heartbeat_when_moving else {
+            return BTreeMap::new();
+        };
+        let until = self.latest_heartbeat_at.unwrap_or_else(std::time::Instant::now);
+        let wall_ns = until.saturating_duration_since(*since).as_nanos().max(1) as f64;
+        self.latest_heartbeat
+            .iter()
+            .filter_map(|(name, now)| {
+                let then = at.get(name)?;
+                (then.pid == now.pid).then(|| {
+                    let (a, b) = (&then.resources, &now.resources);
+                    let counted = b.allocations_counted == 1;
+                    (
+                        name.clone(),
+                        ClimbResources {
+                            wait_strategy: b.wait_strategy_name(),
+                            memory_locked: b.memory_locked == 1,
+                            cpu_percent: b.cpu_ns.saturating_sub(a.cpu_ns) as f64 / wall_ns * 100.0,
+                            page_faults: (b.page_faults_minor + b.page_faults_major)
+                                .saturating_sub(a.page_faults_minor + a.page_faults_major),
+                            hot_path_allocations: counted
+                                .then(|| b.hot_path_allocations.saturating_sub(a.hot_path_allocations)),
+                            hot_path_loans: b.hot_path_loans.saturating_sub(a.hot_path_loans),
+                            loop_allocations: counted
+                                .then(|| b.loop_allocations.saturating_sub(a.loop_allocations)),
+                        },
+                    )
+                })
+            })
+            .collect()
     }
 
     /// Restarts per process: the pids it heartbeated under, less one (this survives a restarted

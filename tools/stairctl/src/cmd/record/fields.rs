@@ -185,7 +185,8 @@ objects! {
     NamedCounter { name, value };
     PublisherLoss { topic, source, lost } skip { _reserved };
     ResourceUsage {
-        page_faults_minor, page_faults_major, cpu_ns, hot_path_allocations, loop_allocations,
+        page_faults_minor, page_faults_major, cpu_ns, hot_path_allocations, hot_path_loans,
+        loop_allocations,
         allocations_counted, memory_locked, wait_strategy
     } skip { _reserved };
     Heartbeat {

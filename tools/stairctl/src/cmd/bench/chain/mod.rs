@@ -84,8 +84,9 @@ pub struct ChainResult {
     /// CPU of the three hot stages together, % of one core.
     pub cpu_percent: f64,
     pub cpu_percent_by_stage: BTreeMap<String, f64>,
-    /// Allocations while handling data in the hot stages during the measurement (must be 0).
-    pub hot_path_allocations: u64,
+    /// Allocations while handling data in the hot stages during the measurement (must be 0);
+    /// `None` if a stage did not count them.
+    pub hot_path_allocations: Option<u64>,
     /// Page faults of the hot stages during the measurement.
     pub page_faults: u64,
 }
@@ -317,7 +318,7 @@ fn chain_result(
         notify: BTreeMap::new(),
         cpu_percent: 0.0,
         cpu_percent_by_stage: BTreeMap::new(),
-        hot_path_allocations: 0,
+        hot_path_allocations: Some(0),
         page_faults: 0,
     };
     for (key, h) in after {
@@ -350,10 +351,14 @@ fn chain_result(
             a.resources.cpu_ns.saturating_sub(b.resources.cpu_ns) as f64 / wall.as_nanos() as f64 * 100.0;
         r.cpu_percent += cpu;
         r.cpu_percent_by_stage.insert(process.clone(), cpu);
-        r.hot_path_allocations += a
+        let allocs = a
             .resources
             .hot_path_allocations
             .saturating_sub(b.resources.hot_path_allocations);
+        r.hot_path_allocations = r
+            .hot_path_allocations
+            .filter(|_| a.resources.allocations_counted == 1)
+            .map(|n| n + allocs);
         r.page_faults += (a.resources.page_faults_minor + a.resources.page_faults_major)
             .saturating_sub(b.resources.page_faults_minor + b.resources.page_faults_major);
     }
@@ -410,7 +415,10 @@ fn print_report(r: &Report) {
     for (name, c) in &r.strategies {
         println!(
             "{name}: cpu {:.1} % of a core (hot stages), {} hot-path allocations, {} page faults",
-            c.cpu_percent, c.hot_path_allocations, c.page_faults
+            c.cpu_percent,
+            c.hot_path_allocations
+                .map_or("uncounted".into(), |n| n.to_string()),
+            c.page_faults
         );
         println!(
             "  {:44} {:>7} {:>9} {:>9} {:>9} {:>9}",
