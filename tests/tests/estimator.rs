@@ -41,8 +41,12 @@ impl Sensors {
         }
     }
 
-    fn activate(&mut self) {
-        self.request_id += 1;
+    /// Send ACTIVATE; `again` repeats the last request (same id), as the supervisor does until it is
+    /// answered: a request sent before the process's lifecycle subscriber exists is never seen.
+    fn activate(&mut self, again: bool) {
+        if !again {
+            self.request_id += 1;
+        }
         let mut r = LifecycleRequest::zeroed();
         r.target = FixedName::new("estimator");
         r.request_id = self.request_id;
@@ -63,7 +67,7 @@ impl Sensors {
         let (pitch, roll) = tilt_truth();
         let start = Instant::now();
         let mut got = Vec::new();
-        let mut activated = false;
+        let mut activated: Option<Instant> = None;
         let mut k = 0u64;
         while start.elapsed() < duration {
             let now = clock::monotonic_ns();
@@ -94,9 +98,18 @@ impl Sensors {
                 };
                 self.walls.send(Stamp::sensor(now), &w).unwrap();
             }
-            if !activated && start.elapsed() >= activate_after {
-                self.activate();
-                activated = true;
+            // Until an estimate arrives, repeated every 100 ms: right after a restart the killed
+            // process's subscribers still count as connected until the new one cleans them up.
+            match activated {
+                None if start.elapsed() >= activate_after => {
+                    self.activate(false);
+                    activated = Some(Instant::now());
+                }
+                Some(at) if got.is_empty() && at.elapsed() >= Duration::from_millis(100) => {
+                    self.activate(true);
+                    activated = Some(Instant::now());
+                }
+                _ => {}
             }
             while let Some(a) = self.attitude.receive().unwrap() {
                 got.push((*a, *a.header()));
@@ -121,8 +134,9 @@ fn converges_publishes_when_active_and_resumes_warm_after_a_kill() {
         .connected_subscribers()
         == 1));
 
-    // Nothing is published before the supervisor's ACTIVATE.
-    let before = sensors.run(Duration::from_millis(300), Duration::from_secs(3600), true);
+    // Nothing is published before the supervisor's ACTIVATE. Meanwhile the filter initialises: its
+    // first estimate waits for a still second (`rest_min_s`) to measure the bias.
+    let before = sensors.run(Duration::from_millis(1300), Duration::from_secs(3600), true);
     assert!(before.is_empty(), "published while inactive: {}", before.len());
 
     let got = sensors.run(Duration::from_millis(2500), Duration::ZERO, true);
