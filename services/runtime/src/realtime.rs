@@ -109,7 +109,17 @@ fn set_fifo(priority: u8, report: &mut RealtimeReport) {
     }
 }
 
+/// Lock every page, present and future, and keep the heap from giving memory back or taking it
+/// in fresh mappings: with glibc's defaults a large allocation (a compression buffer of a latency
+/// snapshot, say) is a new `mmap` each time, faulted in page by page and unmapped again, so a
+/// locked process still took thousands of page faults a second. With `M_MMAP_MAX` 0 and no trim,
+/// freed memory stays in the locked heap and is reused.
 fn lock_all(report: &mut RealtimeReport) {
+    // SAFETY: mallopt takes two integers; failure only leaves glibc's defaults in force.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_MAX, 0);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, -1);
+    }
     // SAFETY: mlockall takes only flags.
     let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
     if rc == 0 {
