@@ -17,6 +17,9 @@
 //!   of that instant. No interpolation, no lag is hidden.
 //! - Ascent interval. As `stairsim::metrics`: from the first physics step with O at or past the
 //!   foot of the first riser to the first at or past the last nosing.
+//! - Pitch and roll. The estimate's ZYX pitch and roll against `Truth::pitch`/`roll` (both the
+//!   angles of the up direction seen in the body, `stairsim::sensors::pitch_roll`), at the same
+//!   instants as the heading.
 //! - Biases. The estimate (rad/s) against `GyroModel::bias_deg_s`, the simulator's true random-walk
 //!   bias, per axis in deg/s. The scale error (0.5 %) is not part of the bias, so at high rates the
 //!   estimate may legitimately absorb a little of it.
@@ -59,6 +62,14 @@ pub struct EstimatorAccuracy {
     pub heading_mean_deg: Option<f64>,
     /// The same for the ZYX yaw (`AttitudeEstimate::heading_rad` against `Truth::yaw_zyx`), deg.
     pub yaw_zyx_rms_deg: Option<f64>,
+    /// RMS of (estimated - true) pitch and roll over the ascent interval, deg: the tilt the
+    /// controller's gravity model and the climb sequence act on. Both are the ZYX angles of the
+    /// up direction seen in the body (the estimator's `pitch_rad`/`roll_rad` and `Truth::pitch`/
+    /// `roll`, the same convention), compared at the same instants as the heading.
+    pub pitch_rms_deg: Option<f64>,
+    pub roll_rms_deg: Option<f64>,
+    pub pitch_max_abs_deg: Option<f64>,
+    pub roll_max_abs_deg: Option<f64>,
     /// RMS of each laser scan's and each camera frame's heading against the true body-plane
     /// heading at its capture time, over the ascent interval, deg: perception in motion (rocking,
     /// blur-free but noisy), what the filter is fed; from the stack's log (`None` with it off).
@@ -145,6 +156,8 @@ pub struct AccuracyTracker {
     ascent: Ascent,
     heading: ErrorSums,
     yaw_zyx: ErrorSums,
+    pitch: ErrorSums,
+    roll: ErrorSums,
     laser: ErrorSums,
     vision: ErrorSums,
     /// How many entries of the stack's log have been looked at.
@@ -181,6 +194,8 @@ impl AccuracyTracker {
             ascent: Ascent::Before,
             heading: ErrorSums::default(),
             yaw_zyx: ErrorSums::default(),
+            pitch: ErrorSums::default(),
+            roll: ErrorSums::default(),
             laser: ErrorSums::default(),
             vision: ErrorSums::default(),
             log_cursor: 0,
@@ -223,6 +238,8 @@ impl AccuracyTracker {
             self.heading.add(wrap_angle(h - true_body_plane_heading(sim)));
         }
         self.yaw_zyx.add(wrap_angle(est.heading_rad - truth.yaw_zyx));
+        self.pitch.add(est.pitch_rad - truth.pitch);
+        self.roll.add(wrap_angle(est.roll_rad - truth.roll));
     }
 
     /// Score the laser and vision headings the stack logged since the last step against the
@@ -280,6 +297,10 @@ impl AccuracyTracker {
             heading_max_abs_deg: self.heading.max_abs_deg(),
             heading_mean_deg: self.heading.mean_deg(),
             yaw_zyx_rms_deg: self.yaw_zyx.rms_deg(),
+            pitch_rms_deg: self.pitch.rms_deg(),
+            roll_rms_deg: self.roll.rms_deg(),
+            pitch_max_abs_deg: self.pitch.max_abs_deg(),
+            roll_max_abs_deg: self.roll.max_abs_deg(),
             laser_heading_rms_deg: self.laser.rms_deg(),
             vision_heading_rms_deg: self.vision.rms_deg(),
             ascent_comparisons: self.heading.n,

@@ -76,6 +76,9 @@ pub struct ClimbSummary {
     /// RMS and max |error| of its body-plane heading over the ascent interval, deg.
     pub estimator_heading_rms_deg: Option<f64>,
     pub estimator_heading_max_abs_deg: Option<f64>,
+    /// RMS of its pitch and roll errors over the ascent interval, deg.
+    pub estimator_pitch_rms_deg: Option<f64>,
+    pub estimator_roll_rms_deg: Option<f64>,
     /// Each scan's and frame's heading against the truth at its capture, RMS over the ascent, deg.
     pub laser_heading_rms_deg: Option<f64>,
     pub vision_heading_rms_deg: Option<f64>,
@@ -102,6 +105,8 @@ impl ClimbSummary {
             pipeline: stack.stats(),
             estimator_heading_rms_deg: accuracy.heading_rms_deg,
             estimator_heading_max_abs_deg: accuracy.heading_max_abs_deg,
+            estimator_pitch_rms_deg: accuracy.pitch_rms_deg,
+            estimator_roll_rms_deg: accuracy.roll_rms_deg,
             laser_heading_rms_deg: accuracy.laser_heading_rms_deg,
             vision_heading_rms_deg: accuracy.vision_heading_rms_deg,
             gyro_bias_error_initial_deg_s: accuracy.bias_error_initial_deg_s(),
@@ -128,6 +133,11 @@ pub struct AlgorithmSummary {
     /// climbs that have a filter, deg.
     pub estimator_heading_rms_deg: Option<f64>,
     pub estimator_heading_rms_worst_deg: Option<f64>,
+    /// The same for its pitch and roll errors: mean and worst over the climbs, deg.
+    pub estimator_pitch_rms_deg: Option<f64>,
+    pub estimator_pitch_rms_worst_deg: Option<f64>,
+    pub estimator_roll_rms_deg: Option<f64>,
+    pub estimator_roll_rms_worst_deg: Option<f64>,
     /// Perception in motion: the mean over the climbs of each one's sensor heading RMS, deg.
     pub laser_heading_rms_deg: Option<f64>,
     pub vision_heading_rms_deg: Option<f64>,
@@ -137,6 +147,10 @@ pub struct AlgorithmSummary {
 fn mean(values: impl Iterator<Item = Option<f64>>) -> Option<f64> {
     let (n, sum) = values.flatten().fold((0usize, 0.0), |(n, s), v| (n + 1, s + v));
     (n > 0).then(|| sum / n as f64)
+}
+
+fn worst(climbs: &[ClimbSummary], f: fn(&ClimbSummary) -> Option<f64>) -> Option<f64> {
+    climbs.iter().filter_map(f).reduce(f64::max)
 }
 
 impl AlgorithmSummary {
@@ -157,10 +171,11 @@ impl AlgorithmSummary {
             wall_contacts: m(|c| Some(f64::from(c.wall_contacts))).unwrap_or(0.0),
             landing_speed_m_s: m(|c| c.landing_speed_m_s),
             estimator_heading_rms_deg: m(|c| c.estimator_heading_rms_deg),
-            estimator_heading_rms_worst_deg: climbs
-                .iter()
-                .filter_map(|c| c.estimator_heading_rms_deg)
-                .reduce(f64::max),
+            estimator_heading_rms_worst_deg: worst(&climbs, |c| c.estimator_heading_rms_deg),
+            estimator_pitch_rms_deg: m(|c| c.estimator_pitch_rms_deg),
+            estimator_pitch_rms_worst_deg: worst(&climbs, |c| c.estimator_pitch_rms_deg),
+            estimator_roll_rms_deg: m(|c| c.estimator_roll_rms_deg),
+            estimator_roll_rms_worst_deg: worst(&climbs, |c| c.estimator_roll_rms_deg),
             laser_heading_rms_deg: m(|c| c.laser_heading_rms_deg),
             vision_heading_rms_deg: m(|c| c.vision_heading_rms_deg),
             climbs,

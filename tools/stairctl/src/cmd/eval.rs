@@ -7,7 +7,9 @@
 //! sensor noise). `--compare` runs paper, baseline and beyond on the same seeds beside Table 1.
 //! `--json` prints one object with a key per algorithm run, each with `runs`, `v_eff_cm_s`,
 //! `theta_rms_deg`, `ln_dl_dr_rms`, `completed_fraction`, `wall_contacts`, `landing_speed_m_s`
-//! (means over the runs) and `climbs` (the same per climb, plus outcome and pipeline counters).
+//! (means over the runs), the estimator's error RMS over the ascent (`estimator_heading_rms_deg`,
+//! `estimator_pitch_rms_deg`, `estimator_roll_rms_deg`, each also `_worst_`) and `climbs` (the
+//! same per climb, plus outcome and pipeline counters).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -85,13 +87,16 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 
 fn row(label: &str, c: &ClimbSummary) -> String {
     format!(
-        "{label:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  {:>7}  {:?}",
+        "{label:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  {:>7}  {:>6}  {:>6}  {:>6}  {:?}",
         opt(c.v_eff_cm_s, 1),
         opt(c.theta_rms_deg, 2),
         opt(c.ln_dl_dr_rms, 3),
         c.wall_contacts,
         if c.completed { "yes" } else { "no" },
         opt(c.landing_speed_m_s, 2),
+        opt(c.estimator_heading_rms_deg, 2),
+        opt(c.estimator_pitch_rms_deg, 2),
+        opt(c.estimator_roll_rms_deg, 2),
         c.outcome,
     )
 }
@@ -99,18 +104,18 @@ fn row(label: &str, c: &ClimbSummary) -> String {
 fn print_climbs(s: &AlgorithmSummary) {
     println!("{} ({} climbs)", s.algorithm, s.runs);
     println!(
-        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  {:>7}  outcome",
-        "seed", "V_eff", "th_RMS", "ln_RMS", "walls", "completed", "landing"
+        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  {:>7}  {:>6}  {:>6}  {:>6}  outcome",
+        "seed", "V_eff", "th_RMS", "ln_RMS", "walls", "completed", "landing", "est_hd", "est_pi", "est_ro"
     );
     println!(
-        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  {:>7}",
-        "", "cm/s", "deg", "", "", "", "m/s"
+        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5}  {:>9}  {:>7}  {:>6}  {:>6}  {:>6}",
+        "", "cm/s", "deg", "", "", "", "m/s", "deg", "deg", "deg"
     );
     for c in &s.climbs {
         println!("{}", row(&c.seed.to_string(), c));
     }
     println!(
-        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5.2}  {:>8.0}%  {:>7}",
+        "{:>6}  {:>7}  {:>7}  {:>8}  {:>5.2}  {:>8.0}%  {:>7}  {:>6}  {:>6}  {:>6}",
         "mean",
         opt(s.v_eff_cm_s, 1),
         opt(s.theta_rms_deg, 2),
@@ -118,6 +123,12 @@ fn print_climbs(s: &AlgorithmSummary) {
         s.wall_contacts,
         100.0 * s.completed_fraction,
         opt(s.landing_speed_m_s, 2),
+        opt(s.estimator_heading_rms_deg, 2),
+        opt(s.estimator_pitch_rms_deg, 2),
+        opt(s.estimator_roll_rms_deg, 2),
+    );
+    println!(
+        "est_hd, est_pi, est_ro: the estimator's body-plane heading, pitch and roll error RMS over the ascent"
     );
     println!();
 }
