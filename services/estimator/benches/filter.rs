@@ -7,7 +7,9 @@ use std::time::{Duration, Instant};
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use estimator::params::{EstimatorParams, FilterSettings, SensorLimits};
-use estimator::propagation::{GyroNoise, Matrix6, propagate_covariance, transition};
+use estimator::propagation::{
+    GyroNoise, Matrix6, Matrix9, propagate_covariance, propagate_covariance_full, transition,
+};
 use estimator::update::{self, HeadingModel};
 use estimator::{
     AttitudeFilter, HeadingMeasurement, HeadingSource, JplQuat, TiltMeasurement, TiltObservation,
@@ -197,13 +199,21 @@ fn benches(c: &mut Criterion) {
     c.bench_function("math/propagate covariance", |b| {
         b.iter(|| propagate_covariance(black_box(&p), black_box(&phi), black_box(&qd)))
     });
-    let q = JplQuat::from_yaw_pitch_roll(0.1, 0.5, 0.0);
+    let p9 = Matrix9::identity() * 1e-4;
+    c.bench_function("math/propagate covariance with velocity (9 states)", |b| {
+        b.iter(|| propagate_covariance_full(black_box(&p9), black_box(&phi), black_box(&qd)))
+    });
+    let x = update::Nominal {
+        q: JplQuat::from_yaw_pitch_roll(0.1, 0.5, 0.0),
+        bias: Vector3::zeros(),
+        velocity: Vector3::zeros(),
+    };
     c.bench_function("math/heading linearise + Joseph update", |b| {
         b.iter_batched_ref(
-            || (q, Vector3::zeros(), p),
-            |(q, bias, p)| {
-                let lin = update::heading(q, 0.101, 1e-4, HeadingModel::Yaw, 0.25).unwrap();
-                black_box(update::apply(q, bias, p, &lin, Some(10.8))).ok()
+            || (x, p9),
+            |(x, p)| {
+                let lin = update::heading(&x.q, 0.101, 1e-4, HeadingModel::Yaw, 0.25).unwrap();
+                black_box(update::apply(x, p, &lin, Some(10.8))).ok()
             },
             BatchSize::SmallInput,
         )

@@ -56,7 +56,8 @@ pub struct AttitudeEstimate {
     /// Left side up positive, rad.
     pub roll_rad: f64,
     pub gyro_bias_rad_s: Vector3<f64>,
-    /// Covariance of `[δθ (body frame); Δb]`.
+    /// Covariance of `[δθ (body frame); Δb]` (the velocity's, internal to the tilt fusion, is not
+    /// part of the estimate).
     pub covariance: Matrix6,
     pub heading_sigma_rad: f64,
     /// 1-σ of the gravity direction (both horizontal axes together), rad.
@@ -98,6 +99,7 @@ impl AttitudeFilter {
             from.q.normalized(),
             from.gyro_bias_rad_s,
             (from.covariance + from.covariance.transpose()) * 0.5,
+            &settings,
         );
         if !state.is_finite() || state.p.cholesky().is_none() {
             return None;
@@ -319,7 +321,7 @@ impl AttitudeFilter {
             pitch_rad: pitch,
             roll_rad: roll,
             gyro_bias_rad_s: st.bias,
-            covariance: st.p,
+            covariance: st.p6(),
             heading_sigma_rad: heading_sigma(st),
             tilt_sigma_rad: tilt_sigma(st),
             status: self.status_of(st),

@@ -143,6 +143,6 @@ impl Initialiser {
             p[(i, i)] = bias_sigma * bias_sigma;
         }
         let t = now.max(t_tilt).max(t_head);
-        Some(CoreState::new(t, q, bias, p))
+        Some(CoreState::new(t, q, bias, p, s))
     }
 }

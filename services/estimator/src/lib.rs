@@ -7,6 +7,7 @@
 //!   Joseph-form, χ²-gated update with the multiplicative reset.
 //! - [`AttitudeFilter`]: inputs checked and counted, late measurements fused at their own time
 //!   through a bounded history, gaps and stuck gyro axes propagated honestly, status and health.
+//! - [`motion`]: the tracks' acceleration (from their measured speed) taken out of the tilt reading.
 //! - [`replay`]: the filter over a BROAD IMU log, with the BROAD paper's error metrics.
 //!
 //! Conventions: G is the staircase frame S (x up the flight, y left, z up); B is the body (x forward,
@@ -18,6 +19,7 @@ mod gyro_input;
 mod history;
 mod init;
 pub mod measurement;
+pub mod motion;
 pub mod params;
 pub mod propagation;
 pub mod quat;
@@ -28,7 +30,8 @@ pub mod update;
 
 pub use filter::{AttitudeEstimate, AttitudeFilter, Fused, GyroOutcome};
 pub use measurement::{HeadingMeasurement, HeadingSource, TiltMeasurement, TiltObservation};
-pub use params::{EstimatorParams, FilterSettings, SensorLimits};
+pub use motion::{Compensated, TrackMotion};
+pub use params::{EstimatorParams, FilterSettings, MotionSettings, SensorLimits};
 pub use quat::JplQuat;
 pub use status::{Counters, Degradation, InputCounters, Rejection, RejectionCounts, Status};
 pub use update::HeadingModel;

@@ -23,7 +23,9 @@ pub enum TiltObservation {
         variance_rad2: f64,
     },
     /// A 3-axis accelerometer's specific force in the body frame, m/s² (+g on the up axis at rest).
-    /// Its direction is fused as the gravity direction; samples whose norm is far from g are refused.
+    /// Its direction is fused as the gravity direction, with `variance_rad2` grown by the norm's
+    /// departure from g (`tilt.accel_norm_gain`); samples whose norm is too far from g are refused.
+    /// The caller gives the variance of a sample at rest at this rate.
     SpecificForce { body_m_s2: [f64; 3], variance_rad2: f64 },
 }
 
@@ -62,10 +64,11 @@ pub(crate) enum ValidTilt {
         roll: f64,
         var: f64,
     },
-    /// Unit up direction in the body.
+    /// Unit up direction in the body, and the specific force's magnitude (m/s²).
     Up {
         dir: Vector3<f64>,
         var: f64,
+        norm: f64,
     },
 }
 
@@ -77,6 +80,15 @@ impl ValidTilt {
                 Vector3::new(pitch.sin(), pitch.cos() * roll.sin(), pitch.cos() * roll.cos())
             }
             ValidTilt::Up { dir, .. } => dir,
+        }
+    }
+
+    /// The specific force this sample implies, body frame, m/s²: an accelerometer's own; for an
+    /// inclinometer (which reports a direction only) g along its up direction.
+    pub(crate) fn specific_force(&self, gravity: f64) -> Vector3<f64> {
+        match *self {
+            ValidTilt::Angles { .. } => self.up_in_body() * gravity,
+            ValidTilt::Up { dir, norm, .. } => dir * norm,
         }
     }
 
@@ -144,10 +156,20 @@ pub(crate) fn check_tilt(m: &TiltMeasurement, s: &FilterSettings) -> Result<Vali
             if norm < 1e-9 {
                 return Err(Rejection::OutOfRange);
             }
-            if (norm - s.gravity).abs() > s.max_accel_norm_error * s.gravity {
+            let deviation = (norm - s.gravity) / s.gravity;
+            if deviation.abs() > s.max_accel_norm_error {
                 return Err(Rejection::BodyAcceleration);
             }
-            Ok(ValidTilt::Up { dir: a / norm, var })
+            // A specific force |f| ≠ g carries a body acceleration of at least | |f| − g |, whose
+            // part across gravity tilts the reading by up to that over g (rad): the noise grows
+            // with it. (What the norm cannot show, an acceleration across gravity, is the
+            // velocity state's business.)
+            let grown = var + (s.tilt_accel_norm_gain * deviation).powi(2);
+            Ok(ValidTilt::Up {
+                dir: a / norm,
+                var: grown.min(MAX_VARIANCE),
+                norm,
+            })
         }
     }
 }

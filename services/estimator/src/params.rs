@@ -18,6 +18,8 @@ pub struct EstimatorParams {
     pub init: InitParams,
     pub gyro: GyroInputParams,
     pub tilt: TiltParams,
+    pub velocity: VelocityParams,
+    pub motion: MotionParams,
     pub heading: HeadingParams,
     pub history: HistoryParams,
     pub health: HealthParams,
@@ -89,6 +91,48 @@ pub struct TiltParams {
     /// After this many gate rejections in a row the next sample is taken ungated (the filter, not the
     /// sensor, is then the likelier culprit).
     pub max_consecutive_rejections: u32,
+    /// Innovation-adapted noise: a tilt whose `rᵀ S⁻¹ r` exceeds this is fused with its R scaled by
+    /// `d² / this` (see `update::apply_robust`); 0 turns it off. Also the velocity's.
+    pub inflate_above_chi2: f64,
+    /// An accelerometer sample's variance grows by `(gain · (|f| − g)/g)²` rad².
+    pub accel_norm_gain: f64,
+}
+
+/// The body's velocity as part of the state, integrated from the tilt sensor's specific force and
+/// held near zero (`state`'s module docs: tilt fusion robust to acceleration).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VelocityParams {
+    /// 1-σ of the velocity the tilt sensor's residual accelerations integrate to, m/s (on the
+    /// robot: what the tracks' speed does not explain: slip, bumps). 0 turns the velocity off.
+    pub sigma_m_s: f64,
+    /// Its correlation time, s: the pseudo-measurement's variance per sample is σ² · 2τ / Δt.
+    pub tau_s: f64,
+    /// Noise of the integrated specific force as a velocity random walk, m/s/√s (per axis): the
+    /// velocity's variance grows by σ² Δt over a sample's interval, whatever the tilt rate.
+    pub walk_m_s_rt_s: f64,
+    /// Tilt samples further apart than this restart the velocity (the motion between is unknown).
+    pub max_interval_s: f64,
+}
+
+/// The tracks' acceleration subtracted from the tilt reading (`motion`; the estimator process and
+/// the fast-mode stack).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotionParams {
+    /// Subtract the acceleration the tracks' measured speed implies from each tilt reading.
+    pub subtract_track_acceleration: bool,
+    /// Fuse each reading at its time less the fluid's lag (robot.toml `sensors.tilt.lag_s`): a
+    /// first-order lag reads like that delay at the climb's slow pitch changes.
+    pub delay_by_lag: bool,
+    /// With it the turn's `ω × v` (the pitch-up onto the flight while moving), from the gyros.
+    pub centripetal: bool,
+    /// A drive report older than this at a tilt sample's time is not used (the reading is fused
+    /// as it is); the low-pass restarts after such a silence. 5 CAN cycles.
+    pub max_feedback_age_s: f64,
+    /// The part of the subtracted acceleration that may be wrong (the tracks slip, the body bumps
+    /// on the nosings): the reading's variance grows by `(this · |a| / g)²`.
+    pub residual_fraction: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -134,10 +178,12 @@ pub struct HealthParams {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReplayParams {
-    /// The accelerometer is block-averaged to this rate and fused as the tilt sensor.
+    /// The accelerometer is block-averaged to this rate and fused as the tilt sensor (the robot's
+    /// tilt rate; `stairctl replay imu --tilt-rate full` takes every sample instead).
     pub tilt_rate_hz: f64,
-    /// 1-σ of the gravity direction of one averaged block, deg (body acceleration dominates it).
-    pub tilt_sigma_deg: f64,
+    /// Noise density of the gravity direction at rest, deg/√Hz: a sample at rate f has the 1-σ
+    /// `density · √f` (the filter grows it in motion).
+    pub tilt_noise_density_deg_rt_hz: f64,
     /// Heading measurements: the reference yaw plus Gaussian noise at this rate and 1-σ.
     pub heading_rate_hz: f64,
     pub heading_noise_deg: f64,
@@ -150,6 +196,37 @@ pub struct ReplayParams {
     /// replaces `noise.gyro_rate_density_deg_s_rt_hz` and `noise.gyro_bias_walk_deg_s_rt_s` in a replay.
     pub gyro_rate_density_deg_s_rt_hz: f64,
     pub gyro_bias_walk_deg_s_rt_s: f64,
+    /// The hand-held IMU's motion in place of the robot's: `velocity.sigma_m_s`, `tau_s` and
+    /// `walk_m_s_rt_s` in a replay (a hand keeps its velocity near zero as the robot's tracks do
+    /// not: the robot subtracts the tracks' acceleration first and keeps only the residual).
+    pub velocity_sigma_m_s: f64,
+    pub velocity_tau_s: f64,
+    pub velocity_walk_m_s_rt_s: f64,
+}
+
+/// [`MotionParams`] with the tilt sensor's lag (robot.toml `sensors.tilt.lag_s`, a robot fact).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionSettings {
+    pub enabled: bool,
+    pub delay_by_lag: bool,
+    pub centripetal: bool,
+    /// The fluid's settling time constant, s: the acceleration is lagged by it as the reading is.
+    pub tilt_lag_s: f64,
+    pub max_feedback_age_s: f64,
+    pub residual_fraction: f64,
+}
+
+impl MotionSettings {
+    pub fn new(p: &EstimatorParams, robot: &RobotModel) -> Self {
+        Self {
+            enabled: p.motion.subtract_track_acceleration,
+            delay_by_lag: p.motion.delay_by_lag,
+            centripetal: p.motion.centripetal,
+            tilt_lag_s: robot.sensors.tilt.lag_s.max(0.0),
+            max_feedback_age_s: p.motion.max_feedback_age_s,
+            residual_fraction: p.motion.residual_fraction,
+        }
+    }
 }
 
 /// Ranges of the physical sensors, from robot.toml (or, for a replayed log, of that log's sensors).
@@ -186,6 +263,14 @@ pub struct FilterSettings {
     pub tilt_gate_chi2: f64,
     pub max_accel_norm_error: f64,
     pub tilt_max_consecutive_rejections: u32,
+    /// `tilt.inflate_above_chi2`, `None` when 0.
+    pub tilt_inflate_above_chi2: Option<f64>,
+    pub tilt_accel_norm_gain: f64,
+    /// `velocity.sigma_m_s` (0: no velocity), `tau_s`, `walk_m_s_rt_s`, `max_interval_s`.
+    pub velocity_sigma: f64,
+    pub velocity_tau_s: f64,
+    pub velocity_walk: f64,
+    pub velocity_max_interval_s: f64,
     pub heading_gate_chi2: f64,
     pub heading_min_cos_pitch: f64,
     pub heading_max_consecutive_rejections: u32,
@@ -222,6 +307,12 @@ impl FilterSettings {
             tilt_gate_chi2: p.tilt.gate_chi2,
             max_accel_norm_error: p.tilt.max_accel_norm_error,
             tilt_max_consecutive_rejections: p.tilt.max_consecutive_rejections,
+            tilt_inflate_above_chi2: (p.tilt.inflate_above_chi2 > 0.0).then_some(p.tilt.inflate_above_chi2),
+            tilt_accel_norm_gain: p.tilt.accel_norm_gain,
+            velocity_sigma: p.velocity.sigma_m_s,
+            velocity_tau_s: p.velocity.tau_s,
+            velocity_walk: p.velocity.walk_m_s_rt_s,
+            velocity_max_interval_s: p.velocity.max_interval_s,
             heading_gate_chi2: p.heading.gate_chi2,
             heading_min_cos_pitch: p.heading.min_cos_pitch,
             heading_max_consecutive_rejections: p.heading.max_consecutive_rejections,
@@ -245,6 +336,8 @@ impl Validate for EstimatorParams {
         v.section("init", &self.init);
         v.section("gyro", &self.gyro);
         v.section("tilt", &self.tilt);
+        v.section("velocity", &self.velocity);
+        v.section("motion", &self.motion);
         v.section("heading", &self.heading);
         v.section("history", &self.history);
         v.section("health", &self.health);
@@ -317,12 +410,30 @@ impl Validate for TiltParams {
     fn validate(&self, v: &mut Validator) {
         v.range("gate_chi2", self.gate_chi2, 1.0, 1e6);
         v.range("max_accel_norm_error", self.max_accel_norm_error, 0.001, 1.0);
+        v.range("inflate_above_chi2", self.inflate_above_chi2, 0.0, 1e6);
+        v.range("accel_norm_gain", self.accel_norm_gain, 0.0, 100.0);
         v.range_int(
             "max_consecutive_rejections",
             self.max_consecutive_rejections,
             1,
             100_000,
         );
+    }
+}
+
+impl Validate for VelocityParams {
+    fn validate(&self, v: &mut Validator) {
+        v.range("sigma_m_s", self.sigma_m_s, 0.0, 10.0);
+        v.range("tau_s", self.tau_s, 0.01, 60.0);
+        v.range("walk_m_s_rt_s", self.walk_m_s_rt_s, 1e-5, 10.0);
+        v.range("max_interval_s", self.max_interval_s, 0.001, 10.0);
+    }
+}
+
+impl Validate for MotionParams {
+    fn validate(&self, v: &mut Validator) {
+        v.range("max_feedback_age_s", self.max_feedback_age_s, 0.001, 1.0);
+        v.range("residual_fraction", self.residual_fraction, 0.0, 10.0);
     }
 }
 
@@ -360,7 +471,12 @@ impl Validate for HealthParams {
 impl Validate for ReplayParams {
     fn validate(&self, v: &mut Validator) {
         v.range("tilt_rate_hz", self.tilt_rate_hz, 0.1, 1000.0);
-        v.range("tilt_sigma_deg", self.tilt_sigma_deg, 0.001, 45.0);
+        v.range(
+            "tilt_noise_density_deg_rt_hz",
+            self.tilt_noise_density_deg_rt_hz,
+            1e-4,
+            45.0,
+        );
         v.range("heading_rate_hz", self.heading_rate_hz, 0.1, 1000.0);
         v.range("heading_noise_deg", self.heading_noise_deg, 0.001, 45.0);
         v.range("heading_delay_s", self.heading_delay_s, 0.0, 5.0);
@@ -377,6 +493,9 @@ impl Validate for ReplayParams {
             1e-8,
             1.0,
         );
+        v.range("velocity_sigma_m_s", self.velocity_sigma_m_s, 0.0, 10.0);
+        v.range("velocity_tau_s", self.velocity_tau_s, 0.01, 60.0);
+        v.range("velocity_walk_m_s_rt_s", self.velocity_walk_m_s_rt_s, 1e-5, 10.0);
     }
 }
 

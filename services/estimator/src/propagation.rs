@@ -12,8 +12,13 @@ use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use crate::quat::{JplQuat, skew};
 
-/// 6x6 error-state matrices (`[δθ; Δb]`).
+/// 6x6 matrices on the attitude and bias errors (`[δθ; Δb]`).
 pub type Matrix6 = SMatrix<f64, 6, 6>;
+
+/// 9x9 matrices on the whole error state `[δθ; Δb; δv]`: attitude, gyro bias and the body's
+/// velocity in the global frame (see `state`: the velocity the tilt sensor's accelerations
+/// integrate to).
+pub type Matrix9 = SMatrix<f64, 9, 9>;
 
 /// Below this `|ω̂|Δt` (rad) the coefficients come from their series (see the module docs).
 pub const SERIES_BELOW: f64 = 0.1;
@@ -131,6 +136,25 @@ pub fn propagate_covariance(p: &Matrix6, phi: &Matrix6, qd: &Matrix6) -> Matrix6
     out.fixed_view_mut::<3, 3>(0, 3).copy_from(&n12);
     out.fixed_view_mut::<3, 3>(3, 0).copy_from(&n12.transpose());
     out.fixed_view_mut::<3, 3>(3, 3).copy_from(&n22);
+    out
+}
+
+/// [`propagate_covariance`] on the whole error state. A gyro step does not move the velocity error
+/// (velocity is integrated from the tilt sensor's accelerations, at its own samples), so Φ is
+/// `[[Θ, Ψ, 0], [0, I, 0], [0, 0, I]]`: besides the attitude and bias blocks only the attitude's
+/// correlation with the velocity follows, `P_θv ← Θ P_θv + Ψ P_bv`.
+pub fn propagate_covariance_full(p: &Matrix9, phi: &Matrix6, qd: &Matrix6) -> Matrix9 {
+    let theta: Matrix3<f64> = phi.fixed_view::<3, 3>(0, 0).into();
+    let psi: Matrix3<f64> = phi.fixed_view::<3, 3>(0, 3).into();
+    let p6: Matrix6 = p.fixed_view::<6, 6>(0, 0).into();
+    let n6 = propagate_covariance(&p6, phi, qd);
+    let p_tv: Matrix3<f64> = p.fixed_view::<3, 3>(0, 6).into();
+    let p_bv: Matrix3<f64> = p.fixed_view::<3, 3>(3, 6).into();
+    let n_tv = theta * p_tv + psi * p_bv;
+    let mut out = *p;
+    out.fixed_view_mut::<6, 6>(0, 0).copy_from(&n6);
+    out.fixed_view_mut::<3, 3>(0, 6).copy_from(&n_tv);
+    out.fixed_view_mut::<3, 3>(6, 0).copy_from(&n_tv.transpose());
     out
 }
 
@@ -261,5 +285,20 @@ mod tests {
         let p = m * m.transpose();
         let dense = phi * p * phi.transpose() + qd;
         assert!(rel_err(&propagate_covariance(&p, &phi, &qd), &dense) < 1e-14);
+    }
+
+    #[test]
+    fn full_state_block_product_equals_dense() {
+        let omega = Vector3::new(0.4, -1.1, 0.7);
+        let (phi, qd) = transition(&omega, 0.01, &NOISE);
+        let mut phi9 = Matrix9::identity();
+        phi9.fixed_view_mut::<6, 6>(0, 0).copy_from(&phi);
+        let mut qd9 = Matrix9::zeros();
+        qd9.fixed_view_mut::<6, 6>(0, 0).copy_from(&qd);
+        let m = Matrix9::from_fn(|i, j| ((i * 7 + j * 3) % 5) as f64 * 0.1 + if i == j { 1.0 } else { 0.0 });
+        let p = m * m.transpose();
+        let dense = phi9 * p * phi9.transpose() + qd9;
+        let out = propagate_covariance_full(&p, &phi, &qd);
+        assert!((out - dense).abs().max() / dense.abs().max() < 1e-14);
     }
 }

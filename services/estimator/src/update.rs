@@ -3,19 +3,20 @@
 //! Every model linearises about the current estimate with the error `δθ` in the LOCAL (body) frame,
 //! `C(q) ≈ (I − ⌊δθ×⌋) C(q̂)`, the one error frame used everywhere in this crate. The update is the
 //! standard EKF step with the Joseph form, a Mahalanobis (χ²) gate, and the multiplicative reset
-//! `q̂⁺ = δq̂ ⊗ q̂⁻`, `b̂⁺ = b̂⁻ + Δb̂`.
+//! `q̂⁺ = δq̂ ⊗ q̂⁻`, `b̂⁺ = b̂⁻ + Δb̂`, `v̂⁺ = v̂⁻ + δv̂`. The error state is `[δθ; Δb; δv]` (9): the
+//! body's velocity in the global frame is part of it (see `state`, the tilt sensor's velocity).
 
 use nalgebra::{Matrix3, RowVector3, SMatrix, SVector, Vector3};
 
-use crate::propagation::Matrix6;
+use crate::propagation::Matrix9;
 use crate::quat::{JplQuat, skew, wrap_angle};
 
 /// A measurement linearised about the current estimate: residual `r = z − h(x̂)`, Jacobian `H` on
-/// `[δθ; Δb]`, and noise covariance `R`.
+/// `[δθ; Δb; δv]`, and noise covariance `R`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Linearised<const M: usize> {
     pub residual: SVector<f64, M>,
-    pub h: SMatrix<f64, M, 6>,
+    pub h: SMatrix<f64, M, 9>,
     pub r: SMatrix<f64, M, M>,
 }
 
@@ -34,20 +35,47 @@ pub enum UpdateError {
     Gated(Innovation),
 }
 
-/// Gate and apply one linearised measurement to `(q, b, P)`.
+/// The nominal state an update corrects: attitude `^B_G q̄`, gyro bias (rad/s) and velocity in G (m/s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Nominal {
+    pub q: JplQuat,
+    pub bias: Vector3<f64>,
+    pub velocity: Vector3<f64>,
+}
+
+/// Gate and apply one linearised measurement to `(x, P)`.
 ///
 /// `gate` is the χ² threshold on `rᵀ S⁻¹ r` (its degrees of freedom are the measurement's); `None`
-/// applies without gating. On success the attitude, bias and covariance are updated in place (P in
+/// applies without gating. On success the nominal state and covariance are updated in place (P in
 /// Joseph form, symmetrised).
 pub fn apply<const M: usize>(
-    q: &mut JplQuat,
-    bias: &mut Vector3<f64>,
-    p: &mut Matrix6,
+    x: &mut Nominal,
+    p: &mut Matrix9,
     m: &Linearised<M>,
     gate: Option<f64>,
 ) -> Result<Innovation, UpdateError> {
+    apply_robust(x, p, m, gate, None)
+}
+
+/// [`apply`] with the measurement noise adapted to the innovation: when `rᵀ S⁻¹ r` exceeds
+/// `inflate_above`, R is scaled by `d² / inflate_above` before the update.
+///
+/// Why: a residual far beyond what R explains says R was wrong for this sample (a tilt sensor read
+/// during an acceleration, a disturbance that its own noise figure cannot know of), not that the
+/// sample is worthless. Scaling R makes the correction grow only like `1/d` beyond the threshold, so
+/// a wild sample barely moves the state, while a filter that really drifted is still pulled back a
+/// little by every sample instead of refusing them all (the hard gate's lock-out). The gate, when
+/// given, is checked against the nominal `d²`.
+pub fn apply_robust<const M: usize>(
+    x: &mut Nominal,
+    p: &mut Matrix9,
+    m: &Linearised<M>,
+    gate: Option<f64>,
+    inflate_above: Option<f64>,
+) -> Result<Innovation, UpdateError> {
     let hp = m.h * *p; // M x 6
-    let s = hp * m.h.transpose() + m.r;
+    let hph = hp * m.h.transpose();
+    let s = hph + m.r;
     let chol = s.cholesky().ok_or(UpdateError::SingularInnovation)?;
     let s_inv_r = chol.solve(&m.residual);
     let d2 = m.residual.dot(&s_inv_r);
@@ -60,23 +88,44 @@ pub fn apply<const M: usize>(
     {
         return Err(UpdateError::Gated(innovation));
     }
+    let (chol, r) = match inflate_above {
+        Some(c) if c > 0.0 && d2 > c => {
+            let r = m.r * (d2 / c);
+            let chol = (hph + r).cholesky().ok_or(UpdateError::SingularInnovation)?;
+            (chol, r)
+        }
+        _ => (chol, m.r),
+    };
     // K = P Hᵀ S⁻¹ = (S⁻¹ H P)ᵀ since P and S are symmetric.
-    let k: SMatrix<f64, 6, M> = chol.solve(&hp).transpose();
+    let k: SMatrix<f64, 9, M> = chol.solve(&hp).transpose();
     let dx = k * m.residual;
-    let i_kh = Matrix6::identity() - k * m.h;
-    let joseph = i_kh * *p * i_kh.transpose() + k * m.r * k.transpose();
+    let i_kh = Matrix9::identity() - k * m.h;
+    let joseph = i_kh * *p * i_kh.transpose() + k * r * k.transpose();
     *p = (joseph + joseph.transpose()) * 0.5;
     let dtheta = Vector3::new(dx[0], dx[1], dx[2]);
-    *q = JplQuat::from_small_angle(&dtheta).mul(q).normalized();
-    *bias += Vector3::new(dx[3], dx[4], dx[5]);
+    x.q = JplQuat::from_small_angle(&dtheta).mul(&x.q).normalized();
+    x.bias += Vector3::new(dx[3], dx[4], dx[5]);
+    x.velocity += Vector3::new(dx[6], dx[7], dx[8]);
     Ok(innovation)
 }
 
-/// Pads a 1x3 or Mx3 attitude Jacobian with zeros on the bias block.
-fn pad<const M: usize>(h_theta: &SMatrix<f64, M, 3>) -> SMatrix<f64, M, 6> {
-    let mut h = SMatrix::<f64, M, 6>::zeros();
+/// Pads a 1x3 or Mx3 attitude Jacobian with zeros on the bias and velocity blocks.
+fn pad<const M: usize>(h_theta: &SMatrix<f64, M, 3>) -> SMatrix<f64, M, 9> {
+    let mut h = SMatrix::<f64, M, 9>::zeros();
     h.fixed_view_mut::<M, 3>(0, 0).copy_from(h_theta);
     h
+}
+
+/// The body's velocity in G measured as `measured` with variance `variance` per axis:
+/// `H = [0, 0, I]`. The tilt fusion uses it as its bounded-velocity pseudo-measurement.
+pub fn velocity(estimate: &Vector3<f64>, measured: &Vector3<f64>, variance: f64) -> Linearised<3> {
+    let mut h = SMatrix::<f64, 3, 9>::zeros();
+    h.fixed_view_mut::<3, 3>(0, 6).copy_from(&Matrix3::identity());
+    Linearised {
+        residual: measured - estimate,
+        h,
+        r: Matrix3::identity() * variance,
+    }
 }
 
 /// Gravity direction from a 3-axis accelerometer: `z = a/|a| ≈ C(q) e_up`, `H = [⌊(Ĉ e_up)×⌋, 0]`.
@@ -241,7 +290,7 @@ mod tests {
             let num = numeric_jacobian(&q, |x| x.rotation_matrix() * Vector3::z(), false);
             let h: SMatrix<f64, 3, 3> = lin.h.fixed_view::<3, 3>(0, 0).into();
             assert!((h - num).abs().max() < 1e-8, "{q:?}");
-            assert!(lin.h.fixed_view::<3, 3>(0, 3).abs().max() == 0.0);
+            assert!(lin.h.fixed_view::<3, 6>(0, 3).abs().max() == 0.0);
         }
     }
 
@@ -315,15 +364,22 @@ mod tests {
         assert!(heading(&q, 0.1, 1e-4, HeadingModel::Yaw, 0.001).is_some());
     }
 
+    fn nominal(q: JplQuat) -> Nominal {
+        Nominal {
+            q,
+            bias: Vector3::zeros(),
+            velocity: Vector3::zeros(),
+        }
+    }
+
     #[test]
     fn update_moves_toward_measurement_and_shrinks_covariance() {
-        let mut q = JplQuat::from_yaw_pitch_roll(0.0, 0.1, 0.0);
-        let mut b = Vector3::zeros();
-        let mut p = Matrix6::identity() * 1e-2;
-        let lin = heading(&q, 0.05, 1e-4, HeadingModel::Yaw, 0.1).unwrap();
+        let mut x = nominal(JplQuat::from_yaw_pitch_roll(0.0, 0.1, 0.0));
+        let mut p = Matrix9::identity() * 1e-2;
+        let lin = heading(&x.q, 0.05, 1e-4, HeadingModel::Yaw, 0.1).unwrap();
         let before = p;
-        let inn = apply(&mut q, &mut b, &mut p, &lin, Some(10.0)).unwrap();
-        let (yaw, _, _) = q.yaw_pitch_roll();
+        let inn = apply(&mut x, &mut p, &lin, Some(10.0)).unwrap();
+        let (yaw, _, _) = x.q.yaw_pitch_roll();
         assert!(yaw > 0.045 && yaw < 0.05, "{yaw}");
         assert!(inn.mahalanobis_sq > 0.0);
         assert!(p[(2, 2)] < before[(2, 2)]);
@@ -332,13 +388,53 @@ mod tests {
 
     #[test]
     fn gate_rejects_outlier_without_touching_state() {
-        let mut q = JplQuat::identity();
-        let mut b = Vector3::zeros();
-        let mut p = Matrix6::identity() * 1e-4;
-        let lin = heading(&q, 0.5, 1e-4, HeadingModel::Yaw, 0.1).unwrap();
-        let (q0, p0) = (q, p);
-        let e = apply(&mut q, &mut b, &mut p, &lin, Some(10.0)).unwrap_err();
+        let mut x = nominal(JplQuat::identity());
+        let mut p = Matrix9::identity() * 1e-4;
+        let lin = heading(&x.q, 0.5, 1e-4, HeadingModel::Yaw, 0.1).unwrap();
+        let (x0, p0) = (x, p);
+        let e = apply(&mut x, &mut p, &lin, Some(10.0)).unwrap_err();
         assert!(matches!(e, UpdateError::Gated(i) if i.mahalanobis_sq > 1000.0));
-        assert_eq!((q, p), (q0, p0));
+        assert_eq!((x, p), (x0, p0));
+    }
+
+    #[test]
+    fn inflation_bounds_the_pull_of_a_far_residual() {
+        // Beyond the threshold the correction shrinks like 1/d: a residual 10x further moves the
+        // state less than the one at the threshold, yet it still moves it (no lock-out).
+        let pull = |residual: f64| {
+            let mut x = nominal(JplQuat::identity());
+            let mut p = Matrix9::identity() * 1e-4;
+            let lin = heading(&x.q, residual, 1e-4, HeadingModel::Yaw, 0.1).unwrap();
+            let inn = apply_robust(&mut x, &mut p, &lin, None, Some(4.0)).unwrap();
+            (x.q.yaw_pitch_roll().0, inn.mahalanobis_sq)
+        };
+        let (near, d2) = pull(0.02); // d² = 0.02² / 2e-4 = 2: below the threshold, the plain update
+        assert!(
+            (d2 - 2.0).abs() < 1e-9 && (near - 0.01).abs() < 1e-6,
+            "{near} {d2}"
+        );
+        let (at, _) = pull((8e-4f64).sqrt()); // d² = 4
+        let (far, _) = pull(10.0 * (8e-4f64).sqrt()); // d² = 400
+        assert!(far > 0.0 && far < at, "{far} vs {at}");
+        let mut x = nominal(JplQuat::identity());
+        let mut p = Matrix9::identity() * 1e-4;
+        let lin = heading(&x.q, 0.3, 1e-4, HeadingModel::Yaw, 0.1).unwrap();
+        apply_robust(&mut x, &mut p, &lin, None, Some(4.0)).unwrap();
+        assert!(p.cholesky().is_some());
+    }
+
+    #[test]
+    fn a_velocity_measurement_corrects_the_velocity_and_what_correlates_with_it() {
+        let mut x = nominal(JplQuat::identity());
+        let mut p = Matrix9::identity() * 1e-2;
+        // The velocity error correlated with the pitch-axis attitude error (a tilt error integrates
+        // into velocity through gravity).
+        p[(1, 6)] = 5e-3;
+        p[(6, 1)] = 5e-3;
+        let lin = velocity(&x.velocity, &Vector3::new(0.1, 0.0, 0.0), 1e-2);
+        apply(&mut x, &mut p, &lin, None).unwrap();
+        assert!((x.velocity.x - 0.05).abs() < 1e-12, "{}", x.velocity.x);
+        assert!(x.q.v.y.abs() > 1e-3, "the correlated attitude moved too");
+        assert!(p[(6, 6)] < 1e-2 && p.cholesky().is_some());
     }
 }

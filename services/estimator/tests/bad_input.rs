@@ -105,7 +105,7 @@ fn bad_tilt_and_heading_samples_are_refused_and_counted() {
         Err(Rejection::NonFinite)
     );
     assert_eq!(
-        f.update_tilt(&force([0.0, 0.0, 12.0])),
+        f.update_tilt(&force([0.0, 0.0, 16.0])), // 63 % above g
         Err(Rejection::BodyAcceleration)
     );
     let heading = |h: f64, v: f64, t: f64| HeadingMeasurement {

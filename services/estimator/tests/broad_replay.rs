@@ -1,12 +1,21 @@
 //! The filter on real data: BROAD (Laidig et al., Data 2021, CC BY 4.0), with the shipped
-//! configuration. Targets on trial 14: inclination RMSE <= 0.8 deg, heading RMSE <= 0.5 deg over the
-//! movement samples. (VQF 6D on the same file: 0.41 deg inclination, see bench/vqf_broad.py.)
+//! configuration at the robot's rates (tilt and heading at 10 Hz). Targets (issue 14): inclination
+//! RMSE over the movement samples at most VQF 6D's on every BROAD trial we have, heading RMSE at
+//! most 0.5 deg. VQF's figures are constants here so the tests need no Python: they were measured
+//! by `bench/vqf_broad.py` (PyPI `vqf` 2.1.2) on the same files, and `stairctl bench imu` measures
+//! both side by side in one run.
 
 use std::path::PathBuf;
 
 use estimator::EstimatorParams;
-use estimator::replay::{self, run_file, write_csv};
+use estimator::replay::{self, TiltRate, run_file, run_file_at, write_csv};
 use stair_config::ConfigDir;
+
+const TRIAL_14: &str = "14_undisturbed_slow_translation_with_breaks_B.csv.gz";
+const EXCERPT_05: &str = "05_excerpt_t60-80s.csv";
+/// VQF 6D inclination RMSE (deg) on the same files, same metric (bench/vqf_broad.py).
+const VQF_6D_14: f64 = 0.413;
+const VQF_6D_05: f64 = 0.711;
 
 fn data(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -18,24 +27,31 @@ fn params() -> EstimatorParams {
     ConfigDir::discover(None).unwrap().load("estimator.toml").unwrap()
 }
 
+/// Ours against VQF 6D, printed with the margin.
+fn check_against_vqf(name: &str, m: &replay::BroadMetrics, vqf: f64) {
+    println!(
+        "BROAD {name}: inclination RMSE {:.3} deg (VQF 6D {vqf:.3}, ratio {:.2}, margin {:.3} deg), heading RMSE {:.3} deg over {} movement samples",
+        m.inclination_rmse_deg,
+        m.inclination_rmse_deg / vqf,
+        vqf - m.inclination_rmse_deg,
+        m.heading_rmse_deg,
+        m.scored
+    );
+    assert!(m.inclination_rmse_deg <= vqf, "{name}: {m:?}");
+    assert!(m.heading_rmse_deg <= 0.5, "{name}: {m:?}");
+}
+
 #[test]
 fn trial_14_meets_the_accuracy_targets() {
-    let out = run_file(
-        &data("14_undisturbed_slow_translation_with_breaks_B.csv.gz"),
-        &params(),
-    )
-    .unwrap();
+    let out = run_file(&data(TRIAL_14), &params()).unwrap();
     let m = out.metrics;
-    println!(
-        "BROAD 14: inclination RMSE {:.3} deg, heading RMSE {:.3} deg over {} movement samples",
-        m.inclination_rmse_deg, m.heading_rmse_deg, m.scored
-    );
     println!("tilt {:?}", out.counters.tilt);
+    check_against_vqf("14", &m, VQF_6D_14);
+    // Measured 0.339 deg: a regression beyond 0.36 fails here before it reaches VQF's figure.
+    assert!(m.inclination_rmse_deg <= 0.36, "{m:?}");
     assert_eq!(out.rows.len(), 55402);
     assert_eq!(m.missing_estimate, 0);
     assert!(m.scored > 25_000);
-    assert!(m.inclination_rmse_deg <= 0.8, "{m:?}");
-    assert!(m.heading_rmse_deg <= 0.5, "{m:?}");
     assert!(
         out.rows
             .iter()
@@ -43,6 +59,27 @@ fn trial_14_meets_the_accuracy_targets() {
             .all(|q| q.coords.iter().all(|x| x.is_finite()))
     );
     assert_eq!(out.counters.gyro.rejected.total(), 0);
+}
+
+#[test]
+fn the_trial_05_excerpt_meets_the_accuracy_targets() {
+    // It starts in motion with the gyro biases unknown (no rest before it), and rests from 68.1 to
+    // 76.0 s: the filter must converge while moving.
+    let m = run_file(&data(EXCERPT_05), &params()).unwrap().metrics;
+    check_against_vqf("05 excerpt", &m, VQF_6D_05);
+    // Measured 0.384 deg.
+    assert!(m.inclination_rmse_deg <= 0.41, "{m:?}");
+}
+
+#[test]
+fn the_full_rate_accelerometer_meets_the_targets_too() {
+    // Every accelerometer sample as a tilt measurement (285.7 Hz) instead of 10 Hz blocks: the
+    // same noise density, so the same information per second.
+    for (name, vqf) in [(TRIAL_14, VQF_6D_14), (EXCERPT_05, VQF_6D_05)] {
+        let out = run_file_at(&data(name), &params(), TiltRate::Full).unwrap();
+        assert!(out.counters.tilt.accepted > 5000, "{:?}", out.counters.tilt);
+        check_against_vqf(&format!("{} at full rate", &name[..2]), &out.metrics, vqf);
+    }
 }
 
 #[test]

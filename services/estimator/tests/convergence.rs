@@ -207,11 +207,12 @@ fn accelerometer_tilt_converges_and_rejects_body_acceleration() {
         e.tilt_sigma_rad
     );
     assert_eq!(f.counters().gyro.rejected.total(), 0);
-    // 1.3 g: the robot is being shaken, not tilted.
+    // 1.6 g: the robot is being hit or shaken, not tilted. (Up to 1.5 g a sample is taken with its
+    // noise grown by the excess: see `tilt.accel_norm_gain`.)
     let mut shaken = sim.specific_force(0.01);
     if let estimator::TiltObservation::SpecificForce { body_m_s2, .. } = &mut shaken.observation {
         for x in body_m_s2.iter_mut() {
-            *x *= 1.3;
+            *x *= 1.6;
         }
     }
     assert_eq!(

@@ -35,6 +35,10 @@ pub struct WiringParams {
     /// Absolute measurements (tilt, headings) are held back until the gyros have run this long, so
     /// the estimator initialises from a still robot and measures the gyro biases from rest.
     pub rest_before_fusing_s: f64,
+    /// The drives' track speeds reach the software this often, s (the realtime set's CAN cycle,
+    /// acquisition.toml `can_cycle_ms`): the estimator subtracts the tracks' acceleration from the
+    /// tilt readings with them (estimator.toml `[motion]`).
+    pub motor_feedback_period_s: f64,
 }
 
 /// Compute time of each perception step: from the moment its input reaches the software to the
@@ -124,6 +128,12 @@ impl Validate for EvalParams {
 impl Validate for WiringParams {
     fn validate(&self, v: &mut Validator) {
         v.range("rest_before_fusing_s", self.rest_before_fusing_s, 0.0, 10.0);
+        v.range(
+            "motor_feedback_period_s",
+            self.motor_feedback_period_s,
+            0.001,
+            1.0,
+        );
     }
 }
 

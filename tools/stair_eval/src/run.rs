@@ -8,7 +8,7 @@
 use std::ops::Range;
 
 use controller::ControllerParams;
-use estimator::{EstimatorParams, FilterSettings, SensorLimits};
+use estimator::{EstimatorParams, FilterSettings, MotionSettings, SensorLimits};
 use perception::PerceptionParams;
 use serde::Serialize;
 use stair_config::robot::RobotModel;
@@ -51,6 +51,8 @@ pub struct Setup {
     pub filter: FilterSettings,
     /// estimator.toml `process.tilt_sigma_deg`: what the estimator process tells the filter.
     pub tilt_sigma_rad: f64,
+    /// estimator.toml `[motion]`: the tracks' acceleration taken out of the tilt readings.
+    pub motion: MotionSettings,
     pub controller: ControllerParams,
     pub eval: EvalParams,
 }
@@ -209,6 +211,7 @@ impl Setup {
         let setup = Self {
             filter: FilterSettings::new(estimator, SensorLimits::from_robot(&robot)),
             tilt_sigma_rad: estimator.process.tilt_sigma_deg.to_radians(),
+            motion: MotionSettings::new(estimator, &robot),
             robot,
             scenario,
             perception,
@@ -252,6 +255,7 @@ impl Setup {
             &self.perception,
             &self.filter,
             self.tilt_sigma_rad,
+            self.motion,
             &self.eval,
         )
         .map_err(|source| SetupError::Design { algorithm, source })

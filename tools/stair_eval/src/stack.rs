@@ -12,17 +12,17 @@
 use std::cell::RefCell;
 
 use controller::{Algorithm as ControlLaw, Controller, ControllerParams, Decimator, Inputs};
-use estimator::{AttitudeFilter, FilterSettings};
+use estimator::{AttitudeFilter, FilterSettings, MotionSettings, TrackMotion};
 use perception::PerceptionParams;
 use perception::laser::{LaserOutcome, ScanGeometry, WallExtractor};
 use perception::vision::{CameraModel, StairEdgeDetector, VisionOutcome};
 use serde::Serialize;
 use stair_config::robot::RobotModel;
-use stairsim::Autonomy;
 use stairsim::sensors::camera::Frame;
 use stairsim::sensors::gyro::GyroSample;
 use stairsim::sensors::laser::Scan;
 use stairsim::sensors::tilt::TiltSample;
+use stairsim::{Autonomy, TrackFeedback};
 
 use crate::Algorithm;
 use crate::delay::DelayLine;
@@ -98,6 +98,8 @@ pub struct PipelineStats {
     pub headings_fused_late: u64,
     pub tilts_fused: u64,
     pub tilts_refused: u64,
+    /// Tilt readings with the tracks' acceleration taken out (estimator.toml `[motion]`).
+    pub tilts_compensated: u64,
     /// Held back while the estimator waited for a still start.
     pub held_for_rest: u64,
     /// Inputs the controller refused (attitude, centre, wall ahead), over all steps.
@@ -124,6 +126,9 @@ pub struct Stack {
     vision: StairEdgeDetector,
     frame_gate: Option<RefCell<Decimator>>,
     filter: Option<AttitudeFilter>,
+    /// The tracks' acceleration from the drive reports, taken out of the tilt readings.
+    motion: TrackMotion,
+    gyro_rad_s: [f64; 3],
     controller: Controller,
     tilt_sigma_rad: f64,
     pending: DelayLine<Observation>,
@@ -172,14 +177,16 @@ pub enum LogEntry {
 
 impl Stack {
     /// The stack for `pipeline` on `robot`, the estimator told `tilt_sigma_rad` for each
-    /// inclinometer reading (estimator.toml `process.tilt_sigma_deg`, as the estimator process);
-    /// fails only if the controller's design fails.
+    /// inclinometer reading (estimator.toml `process.tilt_sigma_deg`, as the estimator process) and
+    /// taking the tracks' acceleration out of it as `motion` says; fails only if the controller's
+    /// design fails.
     pub fn new(
         pipeline: Pipeline,
         robot: &RobotModel,
         perception: &PerceptionParams,
         filter: &FilterSettings,
         tilt_sigma_rad: f64,
+        motion: MotionSettings,
         eval: &EvalParams,
     ) -> Result<Self, controller::DesignError> {
         let law = if pipeline.use_filter {
@@ -202,6 +209,8 @@ impl Stack {
             ),
             frame_gate: pipeline.vision_rate_hz.map(|hz| RefCell::new(Decimator::new(hz))),
             filter: pipeline.use_filter.then(|| AttitudeFilter::new(*filter)),
+            motion: TrackMotion::new(motion),
+            gyro_rad_s: [0.0; 3],
             controller,
             tilt_sigma_rad,
             wiring: eval.wiring.clone(),
@@ -307,13 +316,23 @@ impl Stack {
         }
         let stamp = self.stamp(s.measured_s, now_s);
         self.tilt_pitch = Some(Stamped::new(stamp, s.pitch_rad));
+        // The fluid's lag makes the reading a view of the attitude τ earlier (estimator::motion).
+        let stamp = self.motion.reading_time(stamp);
         let rested = self.rested(now_s);
         if let Some(f) = &mut self.filter {
             if !rested {
                 self.stats.held_for_rest += 1;
                 return;
             }
-            let m = wiring::tilt_measurement(s.pitch_rad, s.roll_rad, self.tilt_sigma_rad, stamp);
+            let (m, compensated) = wiring::compensated_tilt_measurement(
+                &self.motion,
+                s.pitch_rad,
+                s.roll_rad,
+                self.tilt_sigma_rad,
+                s.measured_s,
+                stamp,
+            );
+            self.stats.tilts_compensated += u64::from(compensated);
             let _ = f.update_tilt(&m);
         }
     }
@@ -402,9 +421,30 @@ impl Autonomy for Stack {
         Some(self.controller.period_s())
     }
 
+    fn track_feedback_period_s(&self) -> Option<f64> {
+        // Only the filter uses them (the baseline has none).
+        self.filter
+            .is_some()
+            .then_some(self.wiring.motor_feedback_period_s)
+    }
+
+    fn on_tracks(&mut self, t: f64, s: &TrackFeedback) {
+        let estimate = self.filter.as_ref().and_then(AttitudeFilter::estimate);
+        let _ = wiring::push_track_feedback(
+            &mut self.motion,
+            s.measured_s,
+            s.left_m_s,
+            s.right_m_s,
+            self.gyro_rad_s,
+            estimate.as_ref(),
+        );
+        self.release(t);
+    }
+
     fn on_gyro(&mut self, t: f64, s: &GyroSample) {
         self.first_gyro_s.get_or_insert(s.measured_s);
         self.gyro_z_rad_s = s.rate_rad_s[2];
+        self.gyro_rad_s = s.rate_rad_s;
         if let Some(f) = &mut self.filter {
             let _ = f.propagate(s.measured_s, s.rate_rad_s);
         }

@@ -10,6 +10,7 @@
 use controller::{Attitude, CentreObservation, WallAhead};
 use estimator::{
     AttitudeEstimate, HeadingMeasurement, HeadingModel, HeadingSource, TiltMeasurement, TiltObservation,
+    TrackMotion,
 };
 use perception::laser::LaserWalls;
 use perception::vision::StairEdges;
@@ -48,6 +49,45 @@ pub fn tilt_measurement(pitch_rad: f64, roll_rad: f64, sigma_rad: f64, stamp_s: 
             variance_rad2: sigma_rad * sigma_rad,
         },
     }
+}
+
+/// An inclinometer reading taken at `measured_s` as an estimator update stamped `stamp_s`, with the
+/// tracks' acceleration at `measured_s` taken out of it (estimator.toml `[motion]`); as read when
+/// `motion` has no recent drive report. Returns whether it was compensated.
+pub fn compensated_tilt_measurement(
+    motion: &TrackMotion,
+    pitch_rad: f64,
+    roll_rad: f64,
+    sigma_rad: f64,
+    measured_s: f64,
+    stamp_s: f64,
+) -> (TiltMeasurement, bool) {
+    let g = stair_config::robot::GRAVITY;
+    match motion.compensate(measured_s, pitch_rad, roll_rad, g) {
+        Some(c) => {
+            let mut m = tilt_measurement(c.pitch_rad, c.roll_rad, sigma_rad, stamp_s);
+            if let TiltObservation::Angles { variance_rad2, .. } = &mut m.observation {
+                *variance_rad2 += c.extra_variance_rad2;
+            }
+            (m, true)
+        }
+        None => (tilt_measurement(pitch_rad, roll_rad, sigma_rad, stamp_s), false),
+    }
+}
+
+/// A drive report (track speeds, m/s, at `t`) into the tracks' motion, with the body rates the
+/// estimate implies from the latest raw gyro sample (for the turn's part).
+pub fn push_track_feedback(
+    motion: &mut TrackMotion,
+    t: f64,
+    left_m_s: f64,
+    right_m_s: f64,
+    raw_gyro_rad_s: [f64; 3],
+    estimate: Option<&AttitudeEstimate>,
+) -> Result<(), estimator::Rejection> {
+    let bias = estimate.map_or([0.0; 3], |e| e.gyro_bias_rad_s.into());
+    let rates = [0, 1, 2].map(|k| raw_gyro_rad_s[k] - bias[k]);
+    motion.push(t, left_m_s, right_m_s, rates)
 }
 
 /// ln(d_L / d_R) from the laser, when both side walls were seen.

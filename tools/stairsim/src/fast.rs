@@ -14,6 +14,16 @@ use crate::sensors::tilt::TiltSample;
 use crate::simulator::{Delivery, Simulator};
 use crate::vehicle::Command;
 
+/// What the two drives report of their tracks (the realtime set's `sensors/motor_feedback`, from
+/// the drives' TPDOs): the track speeds the motor encoders see, not the ground speed (slip is
+/// between them), at the drives' velocity resolution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackFeedback {
+    pub measured_s: f64,
+    pub left_m_s: f64,
+    pub right_m_s: f64,
+}
+
 /// The robot's software as the simulator sees it. Every callback gets `t`, the simulated time at
 /// which the sample reaches the software (its `measured_s` says when it was taken); samples arrive
 /// in delivery order, and `command` is polled after the samples of the same instant.
@@ -23,6 +33,12 @@ pub trait Autonomy {
     fn command_period_s(&self) -> Option<f64> {
         None
     }
+    /// How often the drives' track speeds are delivered to [`Autonomy::on_tracks`] (s; the CAN
+    /// owner's cycle in the realtime set); `None`: never.
+    fn track_feedback_period_s(&self) -> Option<f64> {
+        None
+    }
+    fn on_tracks(&mut self, _t: f64, _sample: &TrackFeedback) {}
     fn on_gyro(&mut self, _t: f64, _sample: &GyroSample) {}
     fn on_tilt(&mut self, _t: f64, _sample: &TiltSample) {}
     fn on_scan(&mut self, _t: f64, _scan: &Scan) {}
@@ -63,6 +79,11 @@ pub fn run_climb_observed<A: Autonomy>(
     let mut metrics = MetricAccumulator::new(stairs.last_nosing_x());
     let truth_every = ((run.truth_period_s / dt).round() as u64).max(1);
     let period = autonomy.command_period_s().filter(|p| p.is_finite() && *p > 0.0);
+    let feedback_period = autonomy
+        .track_feedback_period_s()
+        .filter(|p| p.is_finite() && *p > 0.0);
+    let counts_per_m_s = robot.drive_counts_per_m_s();
+    let mut next_feedback = 0.0;
     let mut next_poll = 0.0;
     let mut cmd = Command::default();
     let mut out = Vec::with_capacity(8);
@@ -90,6 +111,25 @@ pub fn run_climb_observed<A: Autonomy>(
                     sim.recycle_frame(f);
                 }
             }
+        }
+        if let Some(p) = feedback_period
+            && t + 1e-9 >= next_feedback
+        {
+            // As the drives report it: whole velocity counts (`RobotModel::drive_counts_per_m_s`).
+            let [l, r] = sim
+                .vehicle()
+                .state
+                .track_speed
+                .map(|v| (v * counts_per_m_s).round() / counts_per_m_s);
+            autonomy.on_tracks(
+                t,
+                &TrackFeedback {
+                    measured_s: t,
+                    left_m_s: l,
+                    right_m_s: r,
+                },
+            );
+            next_feedback += p;
         }
         observe(&sim, autonomy);
         step += 1;

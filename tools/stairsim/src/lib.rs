@@ -17,7 +17,7 @@ pub mod simulator;
 pub mod truth;
 pub mod vehicle;
 
-pub use fast::{Autonomy, run_climb, run_climb_observed};
+pub use fast::{Autonomy, TrackFeedback, run_climb, run_climb_observed};
 pub use geometry::Staircase;
 pub use metrics::{ClimbReport, Outcome};
 pub use scenario::Scenario;
