@@ -75,6 +75,8 @@ pub struct AttitudeFilter {
     counters: Counters,
     tilt_gate_streak: u32,
     heading_gate_streak: u32,
+    /// The filter's time when an input was last refused as faulty ([`Rejection::is_input_fault`]).
+    last_input_fault_t: f64,
 }
 
 impl AttitudeFilter {
@@ -87,6 +89,17 @@ impl AttitudeFilter {
             counters: Counters::default(),
             tilt_gate_streak: 0,
             heading_gate_streak: 0,
+            last_input_fault_t: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Remember a faulty input at the filter's current time, for the status (the refused sample's
+    /// own stamp is not to be trusted).
+    fn note_refusal(&mut self, r: Rejection) {
+        if r.is_input_fault()
+            && let Some(h) = &self.history
+        {
+            self.last_input_fault_t = h.latest().t;
         }
     }
 
@@ -107,6 +120,12 @@ impl AttitudeFilter {
         let mut f = Self::new(settings);
         f.history = Some(History::new(state, &f.settings));
         Some(f)
+    }
+
+    /// The covariance of the whole error state `[δθ; Δb; δv]` (the velocity is the tilt fusion's,
+    /// see `state`), for monitoring and tests; `None` while initialising.
+    pub fn error_covariance(&self) -> Option<crate::propagation::Matrix9> {
+        self.history.as_ref().map(|h| h.latest().p)
     }
 
     /// Forget everything (back to initialising); counters are kept.
@@ -136,9 +155,15 @@ impl AttitudeFilter {
     /// One gyro sample: body rates (rad/s) taken at `t`, covering the interval since the previous one.
     pub fn propagate(&mut self, t: f64, rates_rad_s: [f64; 3]) -> Result<GyroOutcome, Rejection> {
         let step = match self.gyro_input.check(t, rates_rad_s, &self.settings) {
-            Ok(step) => step,
+            Ok(checked) => {
+                if let Some(span) = checked.rebased {
+                    self.rebase(t, span);
+                }
+                checked.step
+            }
             Err(r) => {
                 self.counters.gyro.rejected.add(r);
+                self.note_refusal(r);
                 return Err(r);
             }
         };
@@ -169,9 +194,41 @@ impl AttitudeFilter {
                 }
                 self.counters.gyro_gaps += u64::from(step.gap);
             }
-            Err(r) => self.counters.gyro.rejected.add(r),
+            Err(r) => {
+                self.counters.gyro.rejected.add(r);
+                self.note_refusal(r);
+            }
         }
         result
+    }
+
+    /// The gyro's clock jumped and stayed there: carry the state over to the new time line at `t`.
+    /// The rotation over the refused samples (`span` s) and the jump itself was never integrated,
+    /// so each attitude axis grows as blind over `span + max_gap_s`, the velocity restarts, and
+    /// the status is degraded as after a gap. The history starts anew (nothing in the old time
+    /// line can be fused any more).
+    fn rebase(&mut self, t: f64, span: f64) {
+        self.counters.gyro_rebases += 1;
+        let Some(h) = &self.history else {
+            // Still initialising: what was collected belongs to the old time line.
+            self.init = Initialiser::default();
+            return;
+        };
+        let s = &self.settings;
+        let mut st = *h.latest();
+        let blind = s.unknown_rate_sigma * (span + s.max_gap_s);
+        for i in 0..3 {
+            st.p[(i, i)] += blind * blind;
+        }
+        st.t = t;
+        st.last_gap_t = t;
+        st.last_tilt_t = f64::NEG_INFINITY;
+        st.last_heading_t = st.last_heading_t.min(t);
+        st.blind_s = [0.0; 3];
+        st.hold_rate = st.bias;
+        st.hold_trusted = [true; 3];
+        self.last_input_fault_t = t;
+        self.history = Some(History::new(st, s));
     }
 
     /// Called by the shell when the gyro stream has been silent: if the last sample is older than the
@@ -185,7 +242,9 @@ impl AttitudeFilter {
             return;
         }
         // The gap itself is counted once, when the gyro returns.
-        let _ = h.insert(Event::Coast { t }, None, &self.settings);
+        if h.insert(Event::Coast { t }, None, &self.settings).is_ok() {
+            self.gyro_input.coasted_to(t);
+        }
     }
 
     /// A tilt sample (inclinometer angles or accelerometer specific force) taken at `m.t`.
@@ -194,6 +253,7 @@ impl AttitudeFilter {
             Ok(v) => v,
             Err(r) => {
                 self.counters.tilt.rejected.add(r);
+                self.note_refusal(r);
                 return Err(r);
             }
         };
@@ -227,6 +287,7 @@ impl AttitudeFilter {
             Err(r) => {
                 counters.rejected.add(r);
                 store(&mut self.counters, m.source, counters);
+                self.note_refusal(r);
                 return Err(r);
             }
         };
@@ -345,6 +406,8 @@ impl AttitudeFilter {
             Some(Degradation::GyroGap)
         } else if st.hold_trusted.iter().any(|ok| !ok) {
             Some(Degradation::GyroAxisStuck)
+        } else if recent(self.last_input_fault_t) {
+            Some(Degradation::InputFault)
         } else if heading_sigma(st) > s.max_heading_sigma {
             Some(Degradation::HeadingUncertain)
         } else if st.t - st.last_heading_t > s.max_heading_fix_age_s {

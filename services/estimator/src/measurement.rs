@@ -134,8 +134,14 @@ pub(crate) fn check_tilt(m: &TiltMeasurement, s: &FilterSettings) -> Result<Vali
             }
             let var = check_variance(variance_rad2)?;
             let range = s.limits.tilt_range_rad;
-            if pitch_rad.abs() > range || roll_rad.abs() > range {
+            let beyond = |a: f64| a.abs() > range * (1.0 + 1e-9);
+            let pinned = |a: f64| a.abs() >= range * (1.0 - 1e-9);
+            if beyond(pitch_rad) || beyond(roll_rad) {
                 return Err(Rejection::OutOfRange);
+            }
+            // The TCM2 pins its angles at the limit when the fluid is beyond it.
+            if pinned(pitch_rad) || pinned(roll_rad) {
+                return Err(Rejection::Saturated);
             }
             Ok(ValidTilt::Angles {
                 pitch: pitch_rad,
@@ -150,6 +156,10 @@ pub(crate) fn check_tilt(m: &TiltMeasurement, s: &FilterSettings) -> Result<Vali
             let a = Vector3::from(body_m_s2);
             if !a.iter().all(|x| x.is_finite()) {
                 return Err(Rejection::NonFinite);
+            }
+            // An axis at full scale: the specific force's direction is unknown.
+            if a.iter().any(|x| x.abs() >= s.limits.accel_range_m_s2) {
+                return Err(Rejection::Saturated);
             }
             let var = check_variance(variance_rad2)?;
             let norm = a.norm();

@@ -27,6 +27,7 @@ use std::collections::VecDeque;
 
 use nalgebra::Vector3;
 
+use crate::measurement::{TiltMeasurement, TiltObservation};
 use crate::params::MotionSettings;
 use crate::status::Rejection;
 
@@ -150,6 +151,57 @@ impl TrackMotion {
         let i = self.recent.partition_point(|(t0, _)| *t0 <= t + 1e-9);
         let &(t0, a) = self.recent.get(i.checked_sub(1)?)?;
         (t - t0 <= self.settings.max_feedback_age_s).then_some(a)
+    }
+
+    /// A drive report as [`TrackMotion::push`] takes it, the body rates from the latest raw gyro
+    /// sample less the estimated bias (`None`: no estimate yet, zero bias).
+    pub fn push_report(
+        &mut self,
+        t: f64,
+        left_m_s: f64,
+        right_m_s: f64,
+        raw_gyro_rad_s: [f64; 3],
+        bias_rad_s: Option<Vector3<f64>>,
+    ) -> Result<(), Rejection> {
+        let b = bias_rad_s.unwrap_or_else(Vector3::zeros);
+        let rates = [0, 1, 2].map(|k| raw_gyro_rad_s[k] - b[k]);
+        self.push(t, left_m_s, right_m_s, rates)
+    }
+
+    /// An inclinometer reading (pitch, roll, rad, with `variance_rad2` each) taken at `measured_s`
+    /// as the filter's tilt measurement: the tracks' acceleration at `measured_s` taken out when a
+    /// recent drive report allows (its residual added to the variance), fused at
+    /// [`TrackMotion::reading_time`] of `stamp_s` (the time the caller fuses it at: its measured
+    /// time, or its arrival where late fusion is off). Returns whether it was compensated. What the
+    /// estimator process and the fast-mode stack both call.
+    pub fn inclinometer_measurement(
+        &self,
+        measured_s: f64,
+        stamp_s: f64,
+        pitch_rad: f64,
+        roll_rad: f64,
+        variance_rad2: f64,
+        gravity: f64,
+    ) -> (TiltMeasurement, bool) {
+        let (pitch, roll, var, compensated) = match self.compensate(measured_s, pitch_rad, roll_rad, gravity)
+        {
+            Some(c) => (
+                c.pitch_rad,
+                c.roll_rad,
+                variance_rad2 + c.extra_variance_rad2,
+                true,
+            ),
+            None => (pitch_rad, roll_rad, variance_rad2, false),
+        };
+        let m = TiltMeasurement {
+            t: self.reading_time(stamp_s),
+            observation: TiltObservation::Angles {
+                pitch_rad: pitch,
+                roll_rad: roll,
+                variance_rad2: var,
+            },
+        };
+        (m, compensated)
     }
 
     /// The reading (pitch, roll of the specific force, rad) taken at `t` with the tracks'

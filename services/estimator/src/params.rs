@@ -77,8 +77,15 @@ pub struct GyroInputParams {
     /// A longer interval between gyro samples is a gap: propagated at zero rate with the unknown-rate
     /// covariance growth, and the status degraded.
     pub max_gap_s: f64,
-    /// An axis repeating the identical raw value this many samples while another axis moves is stuck.
+    /// An axis repeating the identical raw value this many samples is stuck (all three at once: a
+    /// frozen board); it is propagated blind until it moves.
     pub stuck_samples: u32,
+    /// A sample stamped more than this after the previous one is refused as a time jump (must be
+    /// above `max_gap_s`: a gap is propagated, a jump is not believed).
+    pub max_time_jump_s: f64,
+    /// After this many refused samples that agree on a new time line (a clock that really jumped),
+    /// the next one is taken and the filter carries on from there, degraded.
+    pub rebase_after: u32,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -192,6 +199,8 @@ pub struct ReplayParams {
     pub seed: u64,
     /// Range of the logged IMU's gyros (not the robot's).
     pub gyro_range_deg_s: f64,
+    /// Range of the logged IMU's accelerometer, m/s² per axis: a reading at it is saturated.
+    pub accel_range_m_s2: f64,
     /// The noise the filter assumes for the logged IMU's gyros (they are not the robot's QRS11s):
     /// replaces `noise.gyro_rate_density_deg_s_rt_hz` and `noise.gyro_bias_walk_deg_s_rt_s` in a replay.
     pub gyro_rate_density_deg_s_rt_hz: f64,
@@ -235,6 +244,9 @@ pub struct SensorLimits {
     pub gyro_range_rad_s: f64,
     /// Largest pitch or roll the inclinometer reports.
     pub tilt_range_rad: f64,
+    /// Full scale of an accelerometer used as the tilt sensor, m/s² per axis (infinite: none; the
+    /// robot's TCM2 reports angles).
+    pub accel_range_m_s2: f64,
 }
 
 impl SensorLimits {
@@ -242,6 +254,7 @@ impl SensorLimits {
         Self {
             gyro_range_rad_s: robot.sensors.gyro.range_deg_s.to_radians(),
             tilt_range_rad: robot.sensors.tilt.range_deg.to_radians(),
+            accel_range_m_s2: f64::INFINITY,
         }
     }
 }
@@ -260,6 +273,8 @@ pub struct FilterSettings {
     pub rest_bias_sigma: f64,
     pub max_gap_s: f64,
     pub stuck_samples: u32,
+    pub max_time_jump_s: f64,
+    pub gyro_rebase_after: u32,
     pub tilt_gate_chi2: f64,
     pub max_accel_norm_error: f64,
     pub tilt_max_consecutive_rejections: u32,
@@ -304,6 +319,8 @@ impl FilterSettings {
             rest_bias_sigma: r(p.init.rest_bias_sigma_deg_s),
             max_gap_s: p.gyro.max_gap_s,
             stuck_samples: p.gyro.stuck_samples,
+            max_time_jump_s: p.gyro.max_time_jump_s,
+            gyro_rebase_after: p.gyro.rebase_after,
             tilt_gate_chi2: p.tilt.gate_chi2,
             max_accel_norm_error: p.tilt.max_accel_norm_error,
             tilt_max_consecutive_rejections: p.tilt.max_consecutive_rejections,
@@ -395,6 +412,13 @@ impl Validate for GyroInputParams {
     fn validate(&self, v: &mut Validator) {
         v.range("max_gap_s", self.max_gap_s, 1e-4, 10.0);
         v.range_int("stuck_samples", self.stuck_samples, 3, 100_000);
+        v.range("max_time_jump_s", self.max_time_jump_s, 1e-3, 3600.0);
+        v.ensure(
+            "max_time_jump_s",
+            self.max_time_jump_s > self.max_gap_s,
+            "a jump must be longer than a gap (max_gap_s)",
+        );
+        v.range_int("rebase_after", self.rebase_after, 1, 100_000);
     }
 }
 
@@ -481,6 +505,7 @@ impl Validate for ReplayParams {
         v.range("heading_noise_deg", self.heading_noise_deg, 0.001, 45.0);
         v.range("heading_delay_s", self.heading_delay_s, 0.0, 5.0);
         v.range("gyro_range_deg_s", self.gyro_range_deg_s, 10.0, 10_000.0);
+        v.range("accel_range_m_s2", self.accel_range_m_s2, 10.0, 10_000.0);
         v.range(
             "gyro_rate_density_deg_s_rt_hz",
             self.gyro_rate_density_deg_s_rt_hz,

@@ -403,6 +403,7 @@ mod tests {
             SensorLimits {
                 gyro_range_rad_s: 3.0,
                 tilt_range_rad: 1.0,
+                accel_range_m_s2: f64::INFINITY,
             },
         )
     }

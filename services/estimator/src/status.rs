@@ -8,8 +8,14 @@ pub enum Rejection {
     NonFinite,
     /// A rate beyond the gyro's range, or an angle beyond the inclinometer's.
     OutOfRange,
+    /// A reading at the sensor's full scale (an accelerometer axis at its range, an inclinometer
+    /// angle pinned at its limit): the true value may be anywhere beyond it.
+    Saturated,
     /// A gyro sample not later than the previous one.
     TimeNotIncreasing,
+    /// A gyro sample stamped further after the previous one than `gyro.max_time_jump_s`: its
+    /// stamp is not believed (a gyro that was really silent is coasted by the shell meanwhile).
+    TimeJump,
     /// A variance that is zero, negative or absurd.
     InvalidVariance,
     /// An accelerometer sample whose norm is too far from g: the body is accelerating.
@@ -30,10 +36,12 @@ pub enum Rejection {
 }
 
 impl Rejection {
-    pub const ALL: [Rejection; 11] = [
+    pub const ALL: [Rejection; 13] = [
         Rejection::NonFinite,
         Rejection::OutOfRange,
+        Rejection::Saturated,
         Rejection::TimeNotIncreasing,
+        Rejection::TimeJump,
         Rejection::InvalidVariance,
         Rejection::BodyAcceleration,
         Rejection::Gated,
@@ -48,7 +56,9 @@ impl Rejection {
         match self {
             Rejection::NonFinite => "non_finite",
             Rejection::OutOfRange => "out_of_range",
+            Rejection::Saturated => "saturated",
             Rejection::TimeNotIncreasing => "time_not_increasing",
+            Rejection::TimeJump => "time_jump",
             Rejection::InvalidVariance => "invalid_variance",
             Rejection::BodyAcceleration => "body_acceleration",
             Rejection::Gated => "gated",
@@ -58,6 +68,24 @@ impl Rejection {
             Rejection::Numerical => "numerical",
             Rejection::StuckAxis => "stuck_axis",
         }
+    }
+}
+
+impl Rejection {
+    /// A refusal that says the sensor or its stamps are faulty (as opposed to a sample that is
+    /// fine but disagrees, arrives too late, or is taken while ill-conditioned): the estimate is
+    /// reported degraded for `health.degraded_hold_s` after one.
+    pub fn is_input_fault(self) -> bool {
+        matches!(
+            self,
+            Rejection::NonFinite
+                | Rejection::OutOfRange
+                | Rejection::Saturated
+                | Rejection::TimeNotIncreasing
+                | Rejection::TimeJump
+                | Rejection::InvalidVariance
+                | Rejection::StuckAxis
+        )
     }
 }
 
@@ -115,6 +143,8 @@ pub struct Counters {
     pub gyro_gaps: u64,
     /// Covariances rebuilt after losing symmetry, finiteness or positive definiteness.
     pub covariance_recoveries: u64,
+    /// Times the gyro's time line was re-based after a confirmed jump (`gyro.rebase_after`).
+    pub gyro_rebases: u64,
 }
 
 /// Why the estimate is usable but not to be trusted fully.
@@ -126,6 +156,9 @@ pub enum Degradation {
     GyroGap,
     /// A gyro axis is stuck and is being propagated blind.
     GyroAxisStuck,
+    /// An input was refused as faulty recently (NaN, saturated, out of range, a stamp that jumped,
+    /// a bad variance: [`Rejection::is_input_fault`]).
+    InputFault,
     /// The heading 1-σ is above the health limit (no recent heading measurements).
     HeadingUncertain,
     /// No absolute heading was fused for longer than the health limit (laser and vision lost).
@@ -153,6 +186,7 @@ impl Status {
             Status::Degraded(Degradation::CovarianceRecovered) => "degraded_covariance_recovered",
             Status::Degraded(Degradation::GyroGap) => "degraded_gyro_gap",
             Status::Degraded(Degradation::GyroAxisStuck) => "degraded_gyro_axis_stuck",
+            Status::Degraded(Degradation::InputFault) => "degraded_input_fault",
             Status::Degraded(Degradation::HeadingUncertain) => "degraded_heading_uncertain",
             Status::Degraded(Degradation::HeadingUnobserved) => "degraded_heading_unobserved",
             Status::Degraded(Degradation::TiltUncertain) => "degraded_tilt_uncertain",

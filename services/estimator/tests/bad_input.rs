@@ -54,7 +54,14 @@ fn bad_gyro_samples_are_refused_and_counted() {
     assert_eq!(f.propagate(t + DT, [0.0, 0.0, 5.0]), Err(Rejection::OutOfRange)); // 286 deg/s > 200
     assert_eq!(f.propagate(t, [0.0; 3]), Err(Rejection::TimeNotIncreasing));
     assert_eq!(f.propagate(t - 1.0, [0.0; 3]), Err(Rejection::TimeNotIncreasing));
-    assert_eq!(f.estimate().unwrap(), before, "refused samples change nothing");
+    let after = f.estimate().unwrap();
+    assert_eq!(
+        (after.q, after.covariance, after.gyro_bias_rad_s),
+        (before.q, before.covariance, before.gyro_bias_rad_s),
+        "refused samples change nothing"
+    );
+    // But faulty ones make the estimate say it is degraded for a while.
+    assert_eq!(after.status, Status::Degraded(Degradation::InputFault));
     let r = &f.counters().gyro.rejected;
     assert_eq!(
         (r.get(Rejection::NonFinite), r.get(Rejection::OutOfRange)),
@@ -127,7 +134,9 @@ fn bad_tilt_and_heading_samples_are_refused_and_counted() {
         f.update_heading(&heading(0.1, 0.0, sim.t)),
         Err(Rejection::InvalidVariance)
     );
-    assert_eq!(f.estimate().unwrap(), before);
+    let after = f.estimate().unwrap();
+    assert_eq!((after.q, after.covariance), (before.q, before.covariance));
+    assert_eq!(after.status, Status::Degraded(Degradation::InputFault));
     assert_eq!(f.counters().tilt.rejected.total(), 8);
     assert_eq!(f.counters().vision_heading.rejected.total(), 3);
     // Headings far out of (−π, π] are wrapped, not refused: 2π + true is the true heading.
@@ -290,4 +299,157 @@ fn random_garbage_never_panics_and_never_yields_a_nan() {
             && c.tilt.rejected.total() > 50
             && c.laser_heading.rejected.total() > 50
     );
+}
+
+/// The faulty inputs of issue 14: each refused under its reason, counted, and the estimate
+/// reported degraded (not confident) meanwhile.
+mod faults {
+    use super::*;
+
+    fn assert_degraded_by_fault(f: &AttitudeFilter) {
+        assert_eq!(
+            f.estimate().unwrap().status,
+            Status::Degraded(Degradation::InputFault)
+        );
+    }
+
+    /// Runs on with good samples until the hold has passed: the status is OK again.
+    fn recovers(f: &mut AttitudeFilter, sim: &mut Sim) {
+        for k in 1..=400 {
+            let g = sim.step(DT);
+            f.propagate(sim.t, g).unwrap();
+            if k % 20 == 0 {
+                f.update_tilt(&sim.tilt_angles(0.003)).unwrap();
+                f.update_heading(&sim.heading(0.01)).unwrap();
+            }
+        }
+        let e = f.estimate().unwrap();
+        assert_eq!(e.status, Status::Ok);
+        assert!(e.q.angle_to(&sim.q) < 0.01, "{}", e.q.angle_to(&sim.q));
+    }
+
+    #[test]
+    fn a_saturated_accelerometer_is_refused() {
+        let (mut f, mut sim) = running_filter(1.0);
+        assert_eq!(f.estimate().unwrap().status, Status::Ok);
+        let mut s = *f.settings();
+        s.limits.accel_range_m_s2 = 16.0 * 9.80665;
+        let mut f2 = AttitudeFilter::resume(s, &f.estimate().unwrap()).unwrap();
+        let mut m = sim.specific_force(0.003);
+        if let TiltObservation::SpecificForce { body_m_s2, .. } = &mut m.observation {
+            body_m_s2[0] = 16.0 * 9.80665; // pinned at full scale
+        }
+        assert_eq!(f2.update_tilt(&m), Err(Rejection::Saturated));
+        assert_eq!(f2.counters().tilt.rejected.get(Rejection::Saturated), 1);
+        assert_degraded_by_fault(&f2);
+        // The robot's inclinometer pins its angles at its ±50° range.
+        let pinned = TiltMeasurement {
+            t: sim.t,
+            observation: TiltObservation::Angles {
+                pitch_rad: 50f64.to_radians(),
+                roll_rad: 0.0,
+                variance_rad2: 1e-4,
+            },
+        };
+        assert_eq!(f.update_tilt(&pinned), Err(Rejection::Saturated));
+        assert_degraded_by_fault(&f);
+        recovers(&mut f, &mut sim);
+    }
+
+    #[test]
+    fn a_nan_is_refused_and_degrades_for_the_hold() {
+        let (mut f, mut sim) = running_filter(1.0);
+        let t = sim.t;
+        assert_eq!(
+            f.propagate(t + DT, [0.0, f64::NAN, 0.0]),
+            Err(Rejection::NonFinite)
+        );
+        assert_degraded_by_fault(&f);
+        recovers(&mut f, &mut sim);
+    }
+
+    #[test]
+    fn a_stamp_that_jumps_forward_is_refused_then_a_confirmed_new_time_line_is_followed() {
+        let (mut f, mut sim) = running_filter(1.0);
+        let before = f.estimate().unwrap();
+        let t0 = sim.t;
+        // One wild stamp, 1000 s ahead, among good samples: refused, nothing moves.
+        let g = sim.step(DT);
+        assert_eq!(f.propagate(t0 + 1000.0, g), Err(Rejection::TimeJump));
+        assert_eq!(f.estimate().unwrap().q, before.q);
+        assert_degraded_by_fault(&f);
+        let g = sim.step(DT);
+        f.propagate(sim.t, g).unwrap();
+        assert_eq!(f.counters().gyro.rejected.get(Rejection::TimeJump), 1);
+        // The clock really jumps by 1000 s and stays there: refused until 20 samples agree, then
+        // followed (no lock-out), degraded as after a gap, with the attitude's uncertainty grown.
+        let offset = 1000.0;
+        let mut refused = 0;
+        for _ in 0..30 {
+            let g = sim.step(DT);
+            if f.propagate(sim.t + offset, g).is_err() {
+                refused += 1;
+            }
+        }
+        assert_eq!(refused, 20);
+        assert_eq!(f.counters().gyro_rebases, 1);
+        let e = f.estimate().unwrap();
+        assert_eq!(e.status, Status::Degraded(Degradation::GyroGap));
+        assert!(e.tilt_sigma_rad > 5.0 * before.tilt_sigma_rad);
+        assert!(e.covariance.cholesky().is_some());
+        // The other sensors' stamps jumped with it.
+        for k in 1..=400 {
+            let g = sim.step(DT);
+            f.propagate(sim.t + offset, g).unwrap();
+            if k % 20 == 0 {
+                let mut m = sim.tilt_angles(0.003);
+                m.t += offset;
+                f.update_tilt(&m).unwrap();
+                let mut h = sim.heading(0.01);
+                h.t += offset;
+                f.update_heading(&h).unwrap();
+            }
+        }
+        let e = f.estimate().unwrap();
+        assert_eq!(e.status, Status::Ok);
+        assert!(e.q.angle_to(&sim.q) < 0.01);
+    }
+
+    #[test]
+    fn a_stamp_that_jumps_back_is_refused() {
+        let (mut f, mut sim) = running_filter(1.0);
+        let g = sim.step(DT);
+        assert_eq!(f.propagate(sim.t - 5.0, g), Err(Rejection::TimeNotIncreasing));
+        assert_degraded_by_fault(&f);
+        // The clock went back 5 s for good: the refused sample above and 19 after it agree, then
+        // the new time line is followed.
+        let mut refused = 0;
+        for _ in 0..30 {
+            let g = sim.step(DT);
+            refused += usize::from(f.propagate(sim.t - 5.0, g).is_err());
+        }
+        assert_eq!(refused, 19);
+        assert_eq!(f.counters().gyro.rejected.get(Rejection::TimeNotIncreasing), 20);
+        assert_eq!(f.counters().gyro_rebases, 1);
+        assert!(f.estimate().unwrap().covariance.cholesky().is_some());
+    }
+
+    #[test]
+    fn a_gyro_frozen_at_one_value_is_stuck_on_every_axis() {
+        let (mut f, mut sim) = running_filter(1.0);
+        let sigma0 = f.estimate().unwrap().heading_sigma_rad;
+        let frozen = sim.step(DT);
+        for _ in 0..200 {
+            let _ = sim.step(DT);
+            let out = f.propagate(sim.t, frozen).unwrap();
+            let _ = out;
+        }
+        // 100 repeats make it stuck; the 100 samples after are each dropped on all three axes.
+        assert_eq!(f.counters().gyro.rejected.get(Rejection::StuckAxis), 300);
+        let e = f.estimate().unwrap();
+        assert_eq!(e.status, Status::Degraded(Degradation::GyroAxisStuck));
+        assert!(e.heading_sigma_rad > 3.0 * sigma0);
+        assert!(e.covariance.cholesky().is_some());
+        recovers(&mut f, &mut sim);
+    }
 }

@@ -316,8 +316,6 @@ impl Stack {
         }
         let stamp = self.stamp(s.measured_s, now_s);
         self.tilt_pitch = Some(Stamped::new(stamp, s.pitch_rad));
-        // The fluid's lag makes the reading a view of the attitude τ earlier (estimator::motion).
-        let stamp = self.motion.reading_time(stamp);
         let rested = self.rested(now_s);
         if let Some(f) = &mut self.filter {
             if !rested {

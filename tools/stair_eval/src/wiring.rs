@@ -51,9 +51,10 @@ pub fn tilt_measurement(pitch_rad: f64, roll_rad: f64, sigma_rad: f64, stamp_s: 
     }
 }
 
-/// An inclinometer reading taken at `measured_s` as an estimator update stamped `stamp_s`, with the
-/// tracks' acceleration at `measured_s` taken out of it (estimator.toml `[motion]`); as read when
-/// `motion` has no recent drive report. Returns whether it was compensated.
+/// An inclinometer reading taken at `measured_s` as an estimator update for `stamp_s`, with the
+/// tracks' acceleration taken out of it and fused at `stamp_s` less the fluid's lag (estimator.toml
+/// `[motion]`, [`TrackMotion::inclinometer_measurement`], which the estimator process calls too);
+/// returns whether it was compensated.
 pub fn compensated_tilt_measurement(
     motion: &TrackMotion,
     pitch_rad: f64,
@@ -62,17 +63,14 @@ pub fn compensated_tilt_measurement(
     measured_s: f64,
     stamp_s: f64,
 ) -> (TiltMeasurement, bool) {
-    let g = stair_config::robot::GRAVITY;
-    match motion.compensate(measured_s, pitch_rad, roll_rad, g) {
-        Some(c) => {
-            let mut m = tilt_measurement(c.pitch_rad, c.roll_rad, sigma_rad, stamp_s);
-            if let TiltObservation::Angles { variance_rad2, .. } = &mut m.observation {
-                *variance_rad2 += c.extra_variance_rad2;
-            }
-            (m, true)
-        }
-        None => (tilt_measurement(pitch_rad, roll_rad, sigma_rad, stamp_s), false),
-    }
+    motion.inclinometer_measurement(
+        measured_s,
+        stamp_s,
+        pitch_rad,
+        roll_rad,
+        sigma_rad * sigma_rad,
+        stair_config::robot::GRAVITY,
+    )
 }
 
 /// A drive report (track speeds, m/s, at `t`) into the tracks' motion, with the body rates the
@@ -85,9 +83,13 @@ pub fn push_track_feedback(
     raw_gyro_rad_s: [f64; 3],
     estimate: Option<&AttitudeEstimate>,
 ) -> Result<(), estimator::Rejection> {
-    let bias = estimate.map_or([0.0; 3], |e| e.gyro_bias_rad_s.into());
-    let rates = [0, 1, 2].map(|k| raw_gyro_rad_s[k] - bias[k]);
-    motion.push(t, left_m_s, right_m_s, rates)
+    motion.push_report(
+        t,
+        left_m_s,
+        right_m_s,
+        raw_gyro_rad_s,
+        estimate.map(|e| e.gyro_bias_rad_s),
+    )
 }
 
 /// ln(d_L / d_R) from the laser, when both side walls were seen.

@@ -94,6 +94,7 @@ pub fn replay_settings(params: &EstimatorParams) -> FilterSettings {
         SensorLimits {
             gyro_range_rad_s: params.replay.gyro_range_deg_s.to_radians(),
             tilt_range_rad: std::f64::consts::FRAC_PI_2,
+            accel_range_m_s2: params.replay.accel_range_m_s2,
         },
     );
     s.noise.rate_density = params.replay.gyro_rate_density_deg_s_rt_hz.to_radians();
