@@ -18,6 +18,7 @@ use shm_types::{
     EstimatorCheckpoint, EstimatorStatus, GyroSample, Message, MotorFeedback, ProcessState, topics,
 };
 use stair_config::robot::{GRAVITY, RobotModel};
+use stair_runtime::Input;
 use stair_runtime::checkpoint::CheckpointStore;
 use stair_runtime::lifecycle::{LifecycleEndpoint, process_name};
 use stair_runtime::{Flow, Runtime, Stamp, Wake, clock};
@@ -72,120 +73,117 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
     let mut generation = store.load().generation;
     rt.set_state(ProcessState::INACTIVE);
 
-    rt.run(
-        &[&lifecycle, &gyro, &tilt, &laser, &vision, &motor],
-        &[],
-        |wake| {
-            match wake {
-                Wake::Data(0) => {
-                    lifecycle.serve_standard(&mut active, || filter.reset())?;
-                }
-                Wake::Data(1) => {
-                    while let Some(sample) = gyro.receive()? {
-                        if sample.flags & GyroSample::BOARD_FAULT != 0 {
-                            rt.telemetry().reject("gyro_board_fault");
-                            continue;
-                        }
-                        let t = secs(sample.header().acquired_ns);
-                        if let Err(r) = filter.propagate(t, sample.rates_rad_s) {
-                            rt.telemetry().reject(r.name());
-                            continue;
-                        }
-                        last_rates = sample.rates_rad_s;
-                        let Some(estimate) = filter.estimate() else {
-                            continue;
-                        };
-                        generation += 1;
-                        store.store(&checkpoint(&estimate, sample.header().acquired_ns, generation));
-                        if active {
-                            let msg = message(&estimate, &sample.rates_rad_s);
-                            attitude.send(Stamp::derived_from(sample.header()), &msg)?;
-                        }
-                    }
-                }
-                Wake::Data(2) => {
-                    while let Some(s) = tilt.receive()? {
-                        if s.valid == 0 {
-                            rt.telemetry().count("tilt_out_of_range", 1);
-                            continue;
-                        }
-                        // The tracks' acceleration out, fused at its time less the fluid's lag.
-                        let t = secs(s.header().acquired_ns);
-                        let (m, _) =
-                            motion.inclinometer_measurement(t, t, s.pitch_rad, s.roll_rad, tilt_var, GRAVITY);
-                        if let Err(r) = filter.update_tilt(&m) {
-                            rt.telemetry().reject(r.name());
-                        }
-                    }
-                }
-                Wake::Data(5) => {
-                    while let Some(fb) = motor.receive()? {
-                        // A silent drive's speed is not known: its report is not used.
-                        if fb.faults & (MotorFeedback::LEFT_SILENT | MotorFeedback::RIGHT_SILENT) != 0 {
-                            continue;
-                        }
-                        let bias = filter.estimate().map(|e| e.gyro_bias_rad_s);
-                        let t = secs(fb.header().acquired_ns);
-                        if let Err(r) = motion.push_report(t, fb.left_m_s, fb.right_m_s, last_rates, bias) {
-                            rt.telemetry().reject(r.name());
-                        }
-                    }
-                }
-                Wake::Data(i) => {
-                    // Laser walls (3) and vision edges (4): the heading each saw in its body plane, fused at
-                    // the time its scan or frame was taken (its processing delay is absorbed by the history).
-                    let heading = |h: &shm_types::Header, heading_rad, var, source| HeadingMeasurement {
-                        t: secs(h.acquired_ns),
-                        heading_rad,
-                        variance_rad2: var,
-                        source,
-                        model: HeadingModel::BodyPlane,
-                    };
-                    let mut fuse = |m: HeadingMeasurement| {
-                        if let Err(r) = filter.update_heading(&m) {
-                            rt.telemetry().reject(r.name());
-                        }
-                    };
-                    if i == 3 {
-                        while let Some(w) = laser.receive()? {
-                            if w.status.has_heading() {
-                                fuse(heading(
-                                    w.header(),
-                                    w.heading_rad,
-                                    w.heading_var_rad2,
-                                    HeadingSource::Laser,
-                                ));
-                            }
-                        }
-                    } else {
-                        while let Some(e) = vision.receive()? {
-                            if e.status.has_heading() {
-                                fuse(heading(
-                                    e.header(),
-                                    e.heading_rad,
-                                    e.heading_var_rad2,
-                                    HeadingSource::Vision,
-                                ));
-                            }
-                        }
-                    }
-                }
-                Wake::Deadline(_) => {
-                    // The gyros fell silent: coast (the covariance grows honestly) and say so.
-                    filter.coast(secs(clock::monotonic_ns()));
-                    rt.telemetry().count("gyro_silent", 1);
-                    if active && let Some(estimate) = filter.estimate() {
-                        let mut msg = message(&estimate, &[0.0; 3]);
-                        msg.status = EstimatorStatus::DEGRADED;
-                        let now = clock::monotonic_ns();
-                        attitude.send(Stamp::sensor(now), &msg)?;
-                    }
-                }
-                Wake::Timer(_) => {}
+    let inputs: [&dyn Input; 6] = [&lifecycle, &gyro, &tilt, &laser, &vision, &motor];
+    rt.run(&inputs, &[], |wake| {
+        match wake {
+            Wake::Data(0) => {
+                lifecycle.serve_standard(&mut active, || filter.reset())?;
             }
-            Ok(Flow::Continue)
-        },
-    )?;
+            Wake::Data(1) => {
+                while let Some(sample) = gyro.receive()? {
+                    if sample.flags & GyroSample::BOARD_FAULT != 0 {
+                        rt.telemetry().reject("gyro_board_fault");
+                        continue;
+                    }
+                    let t = secs(sample.header().acquired_ns);
+                    if let Err(r) = filter.propagate(t, sample.rates_rad_s) {
+                        rt.telemetry().reject(r.name());
+                        continue;
+                    }
+                    last_rates = sample.rates_rad_s;
+                    let Some(estimate) = filter.estimate() else {
+                        continue;
+                    };
+                    generation += 1;
+                    store.store(&checkpoint(&estimate, sample.header().acquired_ns, generation));
+                    if active {
+                        let msg = message(&estimate, &sample.rates_rad_s);
+                        attitude.send(Stamp::derived_from(sample.header()), &msg)?;
+                    }
+                }
+            }
+            Wake::Data(2) => {
+                while let Some(s) = tilt.receive()? {
+                    if s.valid == 0 {
+                        rt.telemetry().count("tilt_out_of_range", 1);
+                        continue;
+                    }
+                    // The tracks' acceleration out, fused at its time less the fluid's lag.
+                    let t = secs(s.header().acquired_ns);
+                    let (m, _) =
+                        motion.inclinometer_measurement(t, t, s.pitch_rad, s.roll_rad, tilt_var, GRAVITY);
+                    if let Err(r) = filter.update_tilt(&m) {
+                        rt.telemetry().reject(r.name());
+                    }
+                }
+            }
+            Wake::Data(5) => {
+                while let Some(fb) = motor.receive()? {
+                    // A silent drive's speed is not known: its report is not used.
+                    if fb.faults & (MotorFeedback::LEFT_SILENT | MotorFeedback::RIGHT_SILENT) != 0 {
+                        continue;
+                    }
+                    let bias = filter.estimate().map(|e| e.gyro_bias_rad_s);
+                    let t = secs(fb.header().acquired_ns);
+                    if let Err(r) = motion.push_report(t, fb.left_m_s, fb.right_m_s, last_rates, bias) {
+                        rt.telemetry().reject(r.name());
+                    }
+                }
+            }
+            Wake::Data(i) => {
+                // Laser walls (3) and vision edges (4): the heading each saw in its body plane, fused at
+                // the time its scan or frame was taken (its processing delay is absorbed by the history).
+                let heading = |h: &shm_types::Header, heading_rad, var, source| HeadingMeasurement {
+                    t: secs(h.acquired_ns),
+                    heading_rad,
+                    variance_rad2: var,
+                    source,
+                    model: HeadingModel::BodyPlane,
+                };
+                let mut fuse = |m: HeadingMeasurement| {
+                    if let Err(r) = filter.update_heading(&m) {
+                        rt.telemetry().reject(r.name());
+                    }
+                };
+                if i == 3 {
+                    while let Some(w) = laser.receive()? {
+                        if w.status.has_heading() {
+                            fuse(heading(
+                                w.header(),
+                                w.heading_rad,
+                                w.heading_var_rad2,
+                                HeadingSource::Laser,
+                            ));
+                        }
+                    }
+                } else {
+                    while let Some(e) = vision.receive()? {
+                        if e.status.has_heading() {
+                            fuse(heading(
+                                e.header(),
+                                e.heading_rad,
+                                e.heading_var_rad2,
+                                HeadingSource::Vision,
+                            ));
+                        }
+                    }
+                }
+            }
+            Wake::Deadline(_) => {
+                // The gyros fell silent: coast (the covariance grows honestly) and say so.
+                filter.coast(secs(clock::monotonic_ns()));
+                rt.telemetry().count("gyro_silent", 1);
+                if active && let Some(estimate) = filter.estimate() {
+                    let mut msg = message(&estimate, &[0.0; 3]);
+                    msg.status = EstimatorStatus::DEGRADED;
+                    let now = clock::monotonic_ns();
+                    attitude.send(Stamp::sensor(now), &msg)?;
+                }
+            }
+            Wake::Timer(_) => {}
+        }
+        Ok(Flow::Continue)
+    })?;
     Ok(())
 }
 
