@@ -1,20 +1,29 @@
 #!/usr/bin/env python3
-"""VQF 6D (Laidig and Seel, Information Fusion 2023; `pip install vqf`) on a BROAD log, scored with the
-same metric as the estimator crate's replay (BROAD paper: e = q_est * q_ref^-1 in the earth frame,
+"""VQF 6D (Laidig and Seel, Information Fusion 2023; `pip install vqf numpy`) on BROAD logs, scored with
+the same metric as the estimator crate's replay (BROAD paper: e = q_est * q_ref^-1 in the earth frame,
 inclination = 2 acos(sqrt(e_w^2 + e_z^2)), RMS over the movement samples).
 
 6D VQF has no heading reference, so only its inclination RMSE is comparable; its heading is printed
 after removing the best constant heading offset, for information only.
 
-Usage: python3 vqf_broad.py [path/to/trial.csv.gz]   (default: BROAD trial 14 under ../shared/data)
+Usage: python3 vqf_broad.py [--quat-dir DIR] [FILE ...]
+  (default FILE: BROAD trial 14 under ../shared/data). With --quat-dir, VQF's orientation is also
+  written per input row to DIR/<file>.vqf6d.csv (t_s,qw,qx,qy,qz: sensor to ENU, Hamilton, scalar
+  first, as the reference), so `stairctl bench imu` can score it on exactly the samples it scores
+  its own filter on.
+Exit status: 0, or 2 when numpy or vqf cannot be imported (the reason on stderr).
 Data: BROAD, D. Laidig, M. Caruso, A. Cereatti, T. Seel, Data 6(7):72, 2021, CC BY 4.0.
 """
 import gzip
 import os
 import sys
 
-import numpy as np
-from vqf import VQF
+try:
+    import numpy as np
+    from vqf import VQF
+except ImportError as e:  # say why, in one line, and let the caller decide
+    print(f"python `vqf` is not installed ({e}): pip install vqf numpy", file=sys.stderr)
+    sys.exit(2)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT = os.path.join(HERE, "../../../../shared/data/broad/14_undisturbed_slow_translation_with_breaks_B.csv.gz")
@@ -52,12 +61,15 @@ def errors(q_est, q_ref):
     return incl, head
 
 
-def main():
-    path = sys.argv[1] if len(sys.argv) > 1 else DEFAULT
+def run(path, quat_dir):
     t, gyr, acc, ref, movement = load(path)
     ts = float(np.median(np.diff(t)))
     out = VQF(ts).updateBatch(np.ascontiguousarray(gyr), np.ascontiguousarray(acc))
     q = out["quat6D"]
+    if quat_dir is not None:
+        name = os.path.join(quat_dir, os.path.basename(path) + ".vqf6d.csv")
+        np.savetxt(name, np.column_stack([t, q]), delimiter=",", header="t_s,qw,qx,qy,qz",
+                   comments="", fmt=["%.6f", "%.9f", "%.9f", "%.9f", "%.9f"])
     ok = movement & np.all(np.isfinite(ref), axis=1)
     ref = ref / np.linalg.norm(ref, axis=1, keepdims=True)
     incl, head = errors(q[ok], ref[ok])
@@ -71,6 +83,23 @@ def main():
     print(f"file: {os.path.basename(path)}  samples scored: {int(ok.sum())}  Ts = {ts:.6f} s")
     print(f"VQF 6D inclination RMSE: {np.degrees(rms(incl)):.3f} deg")
     print(f"VQF 6D heading RMSE after removing a constant offset (information only): {np.degrees(rms(head_aligned)):.3f} deg")
+
+
+def main():
+    args = sys.argv[1:]
+    quat_dir = None
+    if args[:1] == ["--quat-dir"]:
+        if len(args) < 2:
+            print("--quat-dir needs a directory", file=sys.stderr)
+            sys.exit(1)
+        quat_dir, args = args[1], args[2:]
+    try:
+        from importlib.metadata import version
+        print(f"vqf {version('vqf')}, numpy {np.__version__}")
+    except Exception:  # the version is information only
+        pass
+    for path in args or [DEFAULT]:
+        run(path, quat_dir)
 
 
 if __name__ == "__main__":

@@ -2,8 +2,9 @@
 //! configuration at the robot's rates (tilt and heading at 10 Hz). Targets (issue 14): inclination
 //! RMSE over the movement samples at most VQF 6D's on every BROAD trial we have, heading RMSE at
 //! most 0.5 deg. VQF's figures are constants here so the tests need no Python: they were measured
-//! by `bench/vqf_broad.py` (PyPI `vqf` 2.1.2) on the same files, and `stairctl bench imu` measures
-//! both side by side in one run.
+//! by `stairctl bench imu` (PyPI `vqf` 2.1.2 through `bench/vqf_broad.py`), which scores both on the
+//! same samples: the movement samples where ours has an estimate (the excerpt starts in motion and
+//! ours initialises 0.1 s in; on all its movement samples VQF scores 0.711 deg).
 
 use std::path::PathBuf;
 
@@ -13,9 +14,11 @@ use stair_config::ConfigDir;
 
 const TRIAL_14: &str = "14_undisturbed_slow_translation_with_breaks_B.csv.gz";
 const EXCERPT_05: &str = "05_excerpt_t60-80s.csv";
-/// VQF 6D inclination RMSE (deg) on the same files, same metric (bench/vqf_broad.py).
+/// VQF 6D inclination RMSE (deg) on the same files and samples, same metric (`stairctl bench imu`).
 const VQF_6D_14: f64 = 0.413;
-const VQF_6D_05: f64 = 0.711;
+const VQF_6D_05: f64 = 0.637;
+/// At full rate ours has an estimate from the first samples on: VQF on those (`--tilt-rate full`).
+const VQF_6D_05_FULL: f64 = 0.708;
 
 fn data(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -75,7 +78,7 @@ fn the_trial_05_excerpt_meets_the_accuracy_targets() {
 fn the_full_rate_accelerometer_meets_the_targets_too() {
     // Every accelerometer sample as a tilt measurement (285.7 Hz) instead of 10 Hz blocks: the
     // same noise density, so the same information per second.
-    for (name, vqf) in [(TRIAL_14, VQF_6D_14), (EXCERPT_05, VQF_6D_05)] {
+    for (name, vqf) in [(TRIAL_14, VQF_6D_14), (EXCERPT_05, VQF_6D_05_FULL)] {
         let out = run_file_at(&data(name), &params(), TiltRate::Full).unwrap();
         assert!(out.counters.tilt.accepted > 5000, "{:?}", out.counters.tilt);
         check_against_vqf(&format!("{} at full rate", &name[..2]), &out.metrics, vqf);

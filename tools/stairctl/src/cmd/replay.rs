@@ -15,6 +15,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
+use estimator::replay::TiltRate;
 use perception::PerceptionParams;
 use perception::carmen::read_log;
 use perception::replay::{LaserReplay, ReplayReport};
@@ -37,9 +38,10 @@ pub struct ImuArgs {
     /// IMU log laid out as ../shared/data/broad (CSV, plain or .gz).
     #[arg(long)]
     csv: PathBuf,
-    /// Rate the accelerometer is decimated to, as the tilt sensor, Hz (default: estimator.toml [replay]).
+    /// The accelerometer as the tilt sensor: block-averaged to this rate in Hz, or `full` for every
+    /// sample (default: estimator.toml [replay] tilt_rate_hz, the robot's rate).
     #[arg(long)]
-    tilt_rate: Option<f64>,
+    tilt_rate: Option<TiltRate>,
     /// Rate of the heading measurements (reference yaw plus noise), Hz.
     #[arg(long)]
     heading_rate: Option<f64>,
@@ -154,7 +156,10 @@ fn imu(args: ImuArgs) -> anyhow::Result<()> {
     let dir = ConfigDir::discover(args.config.as_deref())?;
     let mut params: estimator::EstimatorParams = dir.load("estimator.toml")?;
     let r = &mut params.replay;
-    r.tilt_rate_hz = args.tilt_rate.unwrap_or(r.tilt_rate_hz);
+    let tilt = args.tilt_rate.unwrap_or(TiltRate::Hz(r.tilt_rate_hz));
+    if let TiltRate::Hz(hz) = tilt {
+        r.tilt_rate_hz = hz;
+    }
     r.heading_rate_hz = args.heading_rate.unwrap_or(r.heading_rate_hz);
     r.heading_noise_deg = args.heading_noise_deg.unwrap_or(r.heading_noise_deg);
     r.seed = args.seed.unwrap_or(r.seed);
@@ -169,7 +174,7 @@ fn imu(args: ImuArgs) -> anyhow::Result<()> {
             .join("; ")
     );
     let start = Instant::now();
-    let out = estimator::replay::run_file(&args.csv, &params)?;
+    let out = estimator::replay::run_file_at(&args.csv, &params, tilt)?;
     let elapsed = start.elapsed();
     if let Some(path) = &args.out {
         let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
@@ -179,6 +184,7 @@ fn imu(args: ImuArgs) -> anyhow::Result<()> {
     if args.json {
         let v = serde_json::json!({
             "samples": out.rows.len(),
+            "tilt_rate": tilt.to_string(),
             "inclination_rmse_deg": m.inclination_rmse_deg,
             "heading_rmse_deg": m.heading_rmse_deg,
             "scored_movement_samples": m.scored,
@@ -188,9 +194,10 @@ fn imu(args: ImuArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!(
-            "{} samples replayed in {:.2} s",
+            "{} samples replayed in {:.2} s (tilt {tilt}, heading aid {} Hz)",
             out.rows.len(),
-            elapsed.as_secs_f64()
+            elapsed.as_secs_f64(),
+            params.replay.heading_rate_hz
         );
         println!("inclination RMSE {:.3} deg", m.inclination_rmse_deg);
         println!("heading RMSE     {:.3} deg", m.heading_rmse_deg);

@@ -1,6 +1,7 @@
 //! `stairctl bench ...`: measurements that compare the project's code with a peer implementation in
 //! the same run, so the machine's noise hits both alike.
 
+mod imu;
 mod ipc;
 mod peer;
 mod report;
@@ -11,6 +12,8 @@ use clap::Subcommand;
 pub enum BenchTarget {
     /// One-way latency between two processes: bare iceoryx2 against the project's runtime.
     Ipc(ipc::Args),
+    /// The attitude filter against VQF 6D (Python `vqf`) on the same BROAD IMU logs, by trial.
+    Imu(imu::Args),
     /// The receiving side of `bench ipc` (started by it; not for people).
     #[command(hide = true)]
     IpcPeer(peer::Args),
@@ -19,6 +22,7 @@ pub enum BenchTarget {
 pub fn run(target: BenchTarget) -> anyhow::Result<()> {
     match target {
         BenchTarget::Ipc(a) => ipc::run(a),
+        BenchTarget::Imu(a) => imu::run(a),
         BenchTarget::IpcPeer(a) => peer::run(a),
     }
 }
