@@ -14,6 +14,7 @@
 //! stairctl only watches: the simulator and the set are separate processes, so what the run shows
 //! is what the deployed set does.
 
+mod accuracy;
 pub mod launch;
 mod summary;
 mod watch;
@@ -247,6 +248,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             return Err(e);
         }
         let restarts = watch.restarts();
+        let estimator = watch.estimator_errors();
         let book = watch.finish()?;
         if let Some(rec) = recorder {
             let stats = rec.finish()?;
@@ -254,7 +256,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 eprintln!("recorded {} messages into recording.mcap", stats.written());
             }
         }
-        (book, restarts, records)
+        (book, restarts, records, estimator)
     };
     let leftovers = stair_runtime::iceoryx::remove_prefix_leftovers(&prefix).unwrap_or_default();
     if !leftovers.is_empty() {
@@ -264,7 +266,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
 
-    let (book, restarts, chaos) = outcome;
+    let (book, restarts, chaos, estimator) = outcome;
     let latest = book.merged();
     let report = LatencyReport::of(&latest);
     write_hlog(&run_dir.join("latency.hlog"), &book)?;
@@ -284,6 +286,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ascent_time_s: f("ascent_time_s"),
         wall_contacts: simulator.get("wall_contacts").and_then(serde_json::Value::as_u64),
         landing_speed_m_s: f("landing_speed_m_s"),
+        estimator,
         restarts,
         latency: report.hops.clone(),
         processing: report.processing.clone(),

@@ -81,6 +81,9 @@ pub struct Summary {
     pub ascent_time_s: Option<f64>,
     pub wall_contacts: Option<u64>,
     pub landing_speed_m_s: Option<f64>,
+    /// The estimator's body-plane heading, pitch and roll error RMS over the ascent, against the
+    /// simulator's truth (`accuracy`); `None` when it published nothing during the ascent.
+    pub estimator: Option<super::accuracy::EstimatorErrors>,
     /// Restarts per process (pids each heartbeated under, less one).
     pub restarts: BTreeMap<String, u64>,
     /// Per hop and `loop`, each with count and percentiles.
@@ -130,6 +133,13 @@ pub fn print(s: &Summary) {
         "wall contacts      {}",
         s.wall_contacts.map_or("-".into(), |w| w.to_string())
     );
+    match &s.estimator {
+        Some(e) => println!(
+            "estimator error    heading {:.2} deg, pitch {:.2} deg, roll {:.2} deg RMS over the ascent ({} estimates)",
+            e.heading_rms_deg, e.pitch_rms_deg, e.roll_rms_deg, e.comparisons
+        ),
+        None => println!("estimator error    -"),
+    }
     let restarted: Vec<String> = s
         .restarts
         .iter()

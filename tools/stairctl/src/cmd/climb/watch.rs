@@ -11,10 +11,12 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use shm_types::{
-    AttitudeEstimate, Heartbeat, LaserWalls, LatencySnapshot, SimTruth, TrackCommand, VisionEdges, topics,
+    AttitudeEstimate, Heartbeat, LaserWalls, LatencySnapshot, SimPhase, SimTruth, TrackCommand, VisionEdges,
+    topics,
 };
 use stair_runtime::{Received, Runtime, Subscriber};
 
+use super::accuracy::{EstimatePoint, EstimatorErrors, Scorer, TruthPoint};
 use crate::cmd::latency::LatencyBook;
 
 /// The robot counts as moving above this ground speed (m/s): the start of a plan's clock.
@@ -43,6 +45,8 @@ pub struct Watch {
     pub pids: BTreeMap<String, Vec<u32>>,
     pub latest_heartbeat: BTreeMap<String, Heartbeat>,
     pub latency: LatencyBook,
+    /// The estimator against the truth over the ascent (`accuracy`).
+    scorer: Scorer,
 }
 
 /// What one poll of the watch saw, for the chaos timeline.
@@ -79,6 +83,7 @@ impl Watch {
             pids: BTreeMap::new(),
             latest_heartbeat: BTreeMap::new(),
             latency: LatencyBook::default(),
+            scorer: Scorer::default(),
         })
     }
 
@@ -96,10 +101,24 @@ impl Watch {
                 self.moving_since_ns = Some(ns);
             }
             seen.truth.push((ns, s.motor_command_counts));
+            self.scorer.add_truth(TruthPoint {
+                t_s: s.t_s,
+                heading_rad: s.heading_rad,
+                pitch_rad: s.pitch_rad,
+                roll_rad: s.roll_rad,
+                in_ascent: s.progress_m >= 0.0
+                    && (s.phase == SimPhase::MOUNTING || s.phase == SimPhase::FLIGHT),
+            });
             self.last_truth = Some(*s);
         }
         while let Some(s) = self.attitude.receive()? {
             if let Some(t) = self.sim_time(origin(&s)) {
+                self.scorer.add_estimate(EstimatePoint {
+                    t_s: t,
+                    heading_rad: s.heading_rad,
+                    pitch_rad: s.pitch_rad,
+                    roll_rad: s.roll_rad,
+                });
                 writeln!(
                     self.estimate_csv,
                     "{t:.4},{:.4},{:.4},{:.4},{}",
@@ -181,6 +200,11 @@ impl Watch {
                 (name.clone(), distinct.len().saturating_sub(1) as u64)
             })
             .collect()
+    }
+
+    /// The estimator's error RMS over the ascent so far (`None`: nothing compared).
+    pub fn estimator_errors(&self) -> Option<EstimatorErrors> {
+        self.scorer.finish()
     }
 
     pub fn finish(mut self) -> anyhow::Result<LatencyBook> {
