@@ -20,6 +20,7 @@ pub mod accuracy;
 pub mod delay;
 pub mod params;
 pub mod run;
+pub mod shadow;
 pub mod sim_io;
 pub mod stack;
 pub mod wiring;
@@ -29,6 +30,7 @@ use serde::Serialize;
 pub use accuracy::{AccuracyTracker, BiasSample, EstimatorAccuracy};
 pub use params::EvalParams;
 pub use run::{AlgorithmSummary, ClimbSummary, Setup, SetupError};
+pub use shadow::Shadowed;
 pub use stack::{Pipeline, PipelineStats, Stack};
 
 /// Which software climbs.

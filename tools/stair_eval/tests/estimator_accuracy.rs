@@ -12,6 +12,10 @@ fn setup() -> Setup {
 
 /// The issue's target.
 const MAX_HEADING_RMS_DEG: f64 = 0.5;
+/// Issue 14: pitch and roll reported; the bounds are the worst of 20 seeds (0.48, 0.61 deg) with a
+/// margin (the roll is mostly the TCM2's 0.3 deg mounting bias, which nothing observes).
+const MAX_PITCH_RMS_DEG: f64 = 0.6;
+const MAX_ROLL_RMS_DEG: f64 = 0.75;
 
 fn norm(v: [f64; 3]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
@@ -45,6 +49,15 @@ fn paper_climbs_hold_the_heading_within_half_a_degree_and_keep_the_biases() {
             rms <= MAX_HEADING_RMS_DEG,
             "seed {seed}: heading error RMS {rms:.3} deg"
         );
+        let (pitch, roll) = (a.pitch_rms_deg.unwrap(), a.roll_rms_deg.unwrap());
+        assert!(
+            pitch <= MAX_PITCH_RMS_DEG,
+            "seed {seed}: pitch error RMS {pitch:.3} deg"
+        );
+        assert!(
+            roll <= MAX_ROLL_RMS_DEG,
+            "seed {seed}: roll error RMS {roll:.3} deg"
+        );
         // Biases: from the power-on bias (what a filter that knew nothing would be off by) to within
         // a fifth of its sigma on every axis at the end of the climb.
         let start = a.power_on_bias_deg_s;
@@ -60,6 +73,42 @@ fn paper_climbs_hold_the_heading_within_half_a_degree_and_keep_the_biases() {
         let first = a.bias_error_initial_deg_s().unwrap();
         assert!(norm(first) <= bound, "seed {seed}: {first:?}");
     }
+}
+
+/// The estimator without issue 14's tilt fusion: no track acceleration taken out, the reading fused
+/// at its own time, no innovation-adapted noise, the old gate and accelerometer norm limit.
+fn before_issue_14(s: &Setup) -> Setup {
+    let mut b = s.clone();
+    b.motion.enabled = false;
+    b.motion.delay_by_lag = false;
+    b.filter.tilt_inflate_above_chi2 = None;
+    b.filter.tilt_gate_chi2 = 13.8;
+    b.filter.max_accel_norm_error = 0.1;
+    b
+}
+
+/// Issue 14 on the very same climbs: the pitch error falls to less than half while the heading
+/// error does not grow. (Measured over seeds 0..20 with the shipped estimator driving: heading
+/// 0.139 vs 0.140 deg, pitch 0.242 vs 0.539, roll 0.272 vs 0.281. Climbs driven by each on its
+/// own differ in their paths, since the climb sequence watches the pitch; see `shadow`.)
+#[test]
+fn on_the_same_climbs_the_pitch_improves_and_the_heading_does_not_suffer() {
+    let s = setup();
+    let before = before_issue_14(&s);
+    let (mut n, mut heading, mut pitch) = (0.0, [0.0; 2], [0.0; 2]);
+    for seed in 0..6 {
+        let (report, now, then) = s.climb_shadowed(&before, Algorithm::Paper, seed).unwrap();
+        assert_eq!(report.outcome, Outcome::ReachedTop, "seed {seed}");
+        for (k, a) in [now, then].iter().enumerate() {
+            heading[k] += a.heading_rms_deg.unwrap();
+            pitch[k] += a.pitch_rms_deg.unwrap();
+        }
+        n += 1.0;
+    }
+    let (heading, pitch) = (heading.map(|x| x / n), pitch.map(|x| x / n));
+    println!("seeds 0..6, mean RMS: heading {heading:.3?} deg, pitch {pitch:.3?} deg (now, before issue 14)");
+    assert!(heading[0] <= heading[1] + 0.005, "{heading:?}");
+    assert!(pitch[0] <= 0.6 * pitch[1], "{pitch:?}");
 }
 
 /// Without the still start the filter begins at zero bias (1-sigma 0.5 deg/s) and has only the
@@ -114,9 +163,13 @@ fn twenty_seeds_measured() {
             }
         }
         println!(
-            "{algorithm}: estimator heading RMS mean {:.3} worst {:.3} deg; worst |bias error| at the end {worst_end:.3?} deg/s; z within 0.05 deg/s from (s after init) {z_settle:.1?}",
+            "{algorithm}: estimator heading RMS mean {:.3} worst {:.3} deg, pitch mean {:.3} worst {:.3}, roll mean {:.3} worst {:.3}; worst |bias error| at the end {worst_end:.3?} deg/s; z within 0.05 deg/s from (s after init) {z_settle:.1?}",
             sum.estimator_heading_rms_deg.unwrap(),
             sum.estimator_heading_rms_worst_deg.unwrap(),
+            sum.estimator_pitch_rms_deg.unwrap(),
+            sum.estimator_pitch_rms_worst_deg.unwrap(),
+            sum.estimator_roll_rms_deg.unwrap(),
+            sum.estimator_roll_rms_worst_deg.unwrap(),
         );
     }
 }
