@@ -1,12 +1,15 @@
 //! The attitude estimator of Helmick et al. (IROS 2002), section 5: an indirect (error-state) Kalman
-//! filter on a JPL quaternion and the gyro biases, after Trawny and Roumeliotis (MARS TR 2005-002).
+//! filter on a JPL quaternion and the gyro biases, after Trawny and Roumeliotis (MARS TR 2005-002),
+//! with the body's velocity added to the state so the tilt sensor's accelerations are integrated
+//! rather than read as tilt (`state`'s docs: tilt fusion robust to acceleration).
 //!
 //! - [`quat`]: JPL quaternion algebra and the bridge to Hamilton / nalgebra.
 //! - [`propagation`]: closed-form Φ and Q_d, the quaternion step.
 //! - [`update`]: the measurement models (gravity direction, inclinometer angles, heading) and the
 //!   Joseph-form, χ²-gated update with the multiplicative reset.
-//! - [`AttitudeFilter`]: inputs checked and counted, late measurements fused at their own time
-//!   through a bounded history, gaps and stuck gyro axes propagated honestly, status and health.
+//! - [`AttitudeFilter`]: inputs checked and counted (NaN, saturation, stamps that jump, a frozen
+//!   gyro), late measurements fused at their own time through a bounded history, gaps and stuck gyro
+//!   axes propagated honestly, status and health (degraded after a faulty input).
 //! - [`motion`]: the tracks' acceleration (from their measured speed) taken out of the tilt reading.
 //! - [`replay`]: the filter over a BROAD IMU log, with the BROAD paper's error metrics.
 //!
