@@ -279,6 +279,14 @@ impl AttitudeFilter {
         result
     }
 
+    /// A tilt sample the sensor itself flagged unusable (the TCM2's E002, inclinometer out of range,
+    /// with its angles pinned at the limit: `Saturated`): counted as refused for `r`, and the
+    /// status degraded as for any faulty input.
+    pub fn refuse_tilt(&mut self, r: Rejection) {
+        self.counters.tilt.rejected.add(r);
+        self.note_refusal(r);
+    }
+
     /// A heading relative to the staircase taken at `m.t` (laser, vision, or other).
     pub fn update_heading(&mut self, m: &HeadingMeasurement) -> Result<Fused, Rejection> {
         let mut counters = heading_counters(&self.counters, m.source);

@@ -12,7 +12,7 @@ use std::time::Duration;
 use estimator::update::predicted_heading;
 use estimator::{
     AttitudeFilter, EstimatorParams, FilterSettings, HeadingMeasurement, HeadingModel, HeadingSource,
-    JplQuat, MotionSettings, SensorLimits, Status, TrackMotion,
+    JplQuat, MotionSettings, Rejection, SensorLimits, Status, TrackMotion,
 };
 use shm_types::{
     EstimatorCheckpoint, EstimatorStatus, GyroSample, Message, MotorFeedback, ProcessState, topics,
@@ -105,7 +105,15 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
             Wake::Data(2) => {
                 while let Some(s) = tilt.receive()? {
                     if s.valid == 0 {
-                        rt.telemetry().count("tilt_out_of_range", 1);
+                        // E002 (out of range, the angles pinned at the limit) is a saturated
+                        // inclinometer; any other flagged fault leaves the angles unusable too.
+                        let r = if s.error_code == 2 {
+                            Rejection::Saturated
+                        } else {
+                            Rejection::OutOfRange
+                        };
+                        filter.refuse_tilt(r);
+                        rt.telemetry().reject(r.name());
                         continue;
                     }
                     // The tracks' acceleration out, fused at its time less the fluid's lag.

@@ -354,6 +354,10 @@ mod faults {
         assert_eq!(f.update_tilt(&pinned), Err(Rejection::Saturated));
         assert_degraded_by_fault(&f);
         recovers(&mut f, &mut sim);
+        // Or the sensor says so itself (the TCM2's E002), and the shell refuses it for it.
+        f.refuse_tilt(Rejection::Saturated);
+        assert_eq!(f.counters().tilt.rejected.get(Rejection::Saturated), 2);
+        assert_degraded_by_fault(&f);
     }
 
     #[test]

@@ -312,6 +312,12 @@ impl Stack {
 
     fn take_tilt(&mut self, s: &TiltSample, now_s: f64) {
         if s.out_of_range {
+            // As the estimator process: the TCM2's E002 is a saturated inclinometer.
+            if let Some(f) = &mut self.filter
+                && self.first_gyro_s.is_some()
+            {
+                f.refuse_tilt(estimator::Rejection::Saturated);
+            }
             return;
         }
         let stamp = self.stamp(s.measured_s, now_s);
