@@ -550,5 +550,34 @@ mod tests {
         let bad = text.replace("max_gap_s = ", "max_gap_s = -");
         let err = stair_config::parse::<EstimatorParams>(path, &bad).unwrap_err();
         assert!(err.to_string().contains("gyro.max_gap_s"), "{err}");
+        // The issue-14 keys are range-checked under their names too.
+        for (from, to, key) in [
+            ("sigma_m_s = 0.0", "sigma_m_s = -1.0", "velocity.sigma_m_s"),
+            (
+                "residual_fraction = 0.5",
+                "residual_fraction = 50.0",
+                "motion.residual_fraction",
+            ),
+            (
+                "inflate_above_chi2 = 2.0",
+                "inflate_above_chi2 = -2.0",
+                "tilt.inflate_above_chi2",
+            ),
+            (
+                "max_time_jump_s = 1.0",
+                "max_time_jump_s = 0.01",
+                "gyro.max_time_jump_s",
+            ),
+            (
+                "accel_range_m_s2 = 156.9",
+                "accel_range_m_s2 = 1.0",
+                "replay.accel_range_m_s2",
+            ),
+        ] {
+            assert!(text.contains(from), "{from}");
+            let bad = text.replace(from, to);
+            let err = stair_config::parse::<EstimatorParams>(path, &bad).unwrap_err();
+            assert!(err.to_string().contains(key), "{key}: {err}");
+        }
     }
 }
