@@ -1,5 +1,7 @@
 //! The estimator process: gyro, tilt and heading observations in, the attitude estimate out at the
-//! gyro rate, the filter's state checkpointed in shared memory every cycle.
+//! gyro rate, the filter's state checkpointed in shared memory every cycle. The drives' track
+//! speeds (`sensors/motor_feedback`) come in too: their acceleration is taken out of each tilt
+//! reading (`estimator::motion`).
 //!
 //! Managed by the supervisor: it runs the filter from start-up (so it converges while waiting),
 //! publishes only while ACTIVE, and a restarted estimator resumes from the last checkpoint when it is
@@ -14,10 +16,13 @@ use std::time::Duration;
 use estimator::update::predicted_heading;
 use estimator::{
     AttitudeFilter, EstimatorParams, FilterSettings, HeadingMeasurement, HeadingModel, HeadingSource,
-    JplQuat, SensorLimits, Status, TiltMeasurement, TiltObservation,
+    JplQuat, MotionSettings, Rejection, SensorLimits, Status, TrackMotion,
 };
-use shm_types::{EstimatorCheckpoint, EstimatorStatus, GyroSample, Message, ProcessState, topics};
-use stair_config::robot::RobotModel;
+use shm_types::{
+    EstimatorCheckpoint, EstimatorStatus, GyroSample, Message, MotorFeedback, ProcessState, topics,
+};
+use stair_config::robot::{GRAVITY, RobotModel};
+use stair_runtime::Input;
 use stair_runtime::checkpoint::CheckpointStore;
 use stair_runtime::lifecycle::{LifecycleEndpoint, process_name};
 use stair_runtime::{Flow, Runtime, Stamp, Wake, clock};
@@ -57,6 +62,7 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
     let tilt = rt.subscriber(&topics::TILT, None)?;
     let laser = rt.subscriber(&topics::LASER_WALLS, None)?;
     let vision = rt.subscriber(&topics::VISION_EDGES, None)?;
+    let motor = rt.subscriber(&topics::MOTOR_FEEDBACK, None)?;
     let attitude = rt.publisher(&topics::ATTITUDE)?;
     let mut store = CheckpointStore::open(&rt)?;
 
@@ -65,11 +71,14 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
         AttitudeFilter::new(settings)
     });
     let tilt_var = params.process.tilt_sigma_deg.to_radians().powi(2);
+    let mut motion = TrackMotion::new(MotionSettings::new(&params, &robot));
+    let mut last_rates = [0.0; 3];
     let mut active = false;
     let mut generation = store.load().generation;
     rt.set_state(ProcessState::INACTIVE);
 
-    rt.run(&[&lifecycle, &gyro, &tilt, &laser, &vision], &[], |wake| {
+    let inputs: [&dyn Input; 6] = [&lifecycle, &gyro, &tilt, &laser, &vision, &motor];
+    rt.run(&inputs, &[], |wake| {
         match wake {
             Wake::Data(0) => {
                 lifecycle.serve_standard(&mut active, || filter.reset())?;
@@ -85,6 +94,7 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                         rt.telemetry().reject(r.name());
                         continue;
                     }
+                    last_rates = sample.rates_rad_s;
                     let Some(estimate) = filter.estimate() else {
                         continue;
                     };
@@ -99,18 +109,35 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
             Wake::Data(2) => {
                 while let Some(s) = tilt.receive()? {
                     if s.valid == 0 {
-                        rt.telemetry().count("tilt_out_of_range", 1);
+                        // E002 (out of range, the angles pinned at the limit) is a saturated
+                        // inclinometer; any other flagged fault leaves the angles unusable too.
+                        let r = if s.error_code == 2 {
+                            Rejection::Saturated
+                        } else {
+                            Rejection::OutOfRange
+                        };
+                        filter.refuse_tilt(r);
+                        rt.telemetry().reject(r.name());
                         continue;
                     }
-                    let m = TiltMeasurement {
-                        t: secs(s.header().acquired_ns),
-                        observation: TiltObservation::Angles {
-                            pitch_rad: s.pitch_rad,
-                            roll_rad: s.roll_rad,
-                            variance_rad2: tilt_var,
-                        },
-                    };
+                    // The tracks' acceleration out, fused at its time less the fluid's lag.
+                    let t = secs(s.header().acquired_ns);
+                    let (m, _) =
+                        motion.inclinometer_measurement(t, t, s.pitch_rad, s.roll_rad, tilt_var, GRAVITY);
                     if let Err(r) = filter.update_tilt(&m) {
+                        rt.telemetry().reject(r.name());
+                    }
+                }
+            }
+            Wake::Data(5) => {
+                while let Some(fb) = motor.receive()? {
+                    // A silent drive's speed is not known: its report is not used.
+                    if fb.faults & (MotorFeedback::LEFT_SILENT | MotorFeedback::RIGHT_SILENT) != 0 {
+                        continue;
+                    }
+                    let bias = filter.estimate().map(|e| e.gyro_bias_rad_s);
+                    let t = secs(fb.header().acquired_ns);
+                    if let Err(r) = motion.push_report(t, fb.left_m_s, fb.right_m_s, last_rates, bias) {
                         rt.telemetry().reject(r.name());
                     }
                 }

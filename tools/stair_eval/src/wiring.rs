@@ -10,6 +10,7 @@
 use controller::{Attitude, CentreObservation, WallAhead};
 use estimator::{
     AttitudeEstimate, HeadingMeasurement, HeadingModel, HeadingSource, TiltMeasurement, TiltObservation,
+    TrackMotion,
 };
 use perception::laser::LaserWalls;
 use perception::vision::StairEdges;
@@ -48,6 +49,47 @@ pub fn tilt_measurement(pitch_rad: f64, roll_rad: f64, sigma_rad: f64, stamp_s: 
             variance_rad2: sigma_rad * sigma_rad,
         },
     }
+}
+
+/// An inclinometer reading taken at `measured_s` as an estimator update for `stamp_s`, with the
+/// tracks' acceleration taken out of it and fused at `stamp_s` less the fluid's lag (estimator.toml
+/// `[motion]`, [`TrackMotion::inclinometer_measurement`], which the estimator process calls too);
+/// returns whether it was compensated.
+pub fn compensated_tilt_measurement(
+    motion: &TrackMotion,
+    pitch_rad: f64,
+    roll_rad: f64,
+    sigma_rad: f64,
+    measured_s: f64,
+    stamp_s: f64,
+) -> (TiltMeasurement, bool) {
+    motion.inclinometer_measurement(
+        measured_s,
+        stamp_s,
+        pitch_rad,
+        roll_rad,
+        sigma_rad * sigma_rad,
+        stair_config::robot::GRAVITY,
+    )
+}
+
+/// A drive report (track speeds, m/s, at `t`) into the tracks' motion, with the body rates the
+/// estimate implies from the latest raw gyro sample (for the turn's part).
+pub fn push_track_feedback(
+    motion: &mut TrackMotion,
+    t: f64,
+    left_m_s: f64,
+    right_m_s: f64,
+    raw_gyro_rad_s: [f64; 3],
+    estimate: Option<&AttitudeEstimate>,
+) -> Result<(), estimator::Rejection> {
+    motion.push_report(
+        t,
+        left_m_s,
+        right_m_s,
+        raw_gyro_rad_s,
+        estimate.map(|e| e.gyro_bias_rad_s),
+    )
 }
 
 /// ln(d_L / d_R) from the laser, when both side walls were seen.

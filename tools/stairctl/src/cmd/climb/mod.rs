@@ -14,6 +14,7 @@
 //! stairctl only watches: the simulator and the set are separate processes, so what the run shows
 //! is what the deployed set does.
 
+mod accuracy;
 pub mod launch;
 mod summary;
 mod watch;
@@ -248,6 +249,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         let restarts = watch.restarts();
         let resources = watch.resources();
+        let estimator = watch.estimator_errors();
         let book = watch.finish()?;
         if let Some(rec) = recorder {
             let stats = rec.finish()?;
@@ -255,7 +257,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 eprintln!("recorded {} messages into recording.mcap", stats.written());
             }
         }
-        (book, restarts, resources, records)
+        (book, restarts, resources, records, estimator)
     };
     let leftovers = stair_runtime::iceoryx::remove_prefix_leftovers(&prefix).unwrap_or_default();
     if !leftovers.is_empty() {
@@ -265,7 +267,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
 
-    let (book, restarts, resources, chaos) = outcome;
+    let (book, restarts, resources, chaos, estimator) = outcome;
     let latest = book.merged();
     let report = LatencyReport::of(&latest);
     write_hlog(&run_dir.join("latency.hlog"), &book)?;
@@ -285,6 +287,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ascent_time_s: f("ascent_time_s"),
         wall_contacts: simulator.get("wall_contacts").and_then(serde_json::Value::as_u64),
         landing_speed_m_s: f("landing_speed_m_s"),
+        estimator,
         restarts,
         resources,
         latency: report.hops.clone(),
