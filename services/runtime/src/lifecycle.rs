@@ -202,6 +202,9 @@ impl Input for LifecycleEndpoint {
     fn deadline(&self) -> Option<Duration> {
         None
     }
+    fn connect_publishers(&self) {
+        self.requests.connect_publishers()
+    }
 }
 
 /// Services kept open by the supervisor for as long as it runs.

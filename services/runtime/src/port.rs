@@ -415,6 +415,9 @@ pub trait Input {
     fn has_data(&self) -> bool;
     /// Longest silence tolerated before the loop reports a missed deadline.
     fn deadline(&self) -> Option<Duration>;
+    /// Connect to the publishers that appeared since the last look. iceoryx2 allocates for each
+    /// new connection; the loop does this before the handler runs, so handling data never does.
+    fn connect_publishers(&self) {}
 }
 
 impl<T: Message> Input for Subscriber<T> {
@@ -436,5 +439,10 @@ impl<T: Message> Input for Subscriber<T> {
     }
     fn deadline(&self) -> Option<Duration> {
         self.deadline
+    }
+    fn connect_publishers(&self) {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        // A failure here is the receive's to report.
+        let _ = self.data.update_connections();
     }
 }

@@ -82,7 +82,8 @@ impl Telemetry {
             core_mask: 0,
             cycle_start_ns: 0,
             channels: Vec::new(),
-            counters: Vec::new(),
+            // Full size from the start: a counter's first use must not allocate on the hot path.
+            counters: Vec::with_capacity(Heartbeat::MAX_COUNTERS),
             losses: Vec::with_capacity(Heartbeat::MAX_LOSSES),
             oversize_snapshots: 0,
             resources: ResourceUsage::default(),

@@ -101,6 +101,10 @@ impl Runtime {
             .borrow_mut()
             .loop_started(resources::thread_allocations());
         let dispatch = |wake: Wake| -> anyhow::Result<Flow> {
+            if matches!(wake, Wake::Data(_)) {
+                // Outside the hot path's accounting: a new publisher's connection allocates.
+                inputs.iter().for_each(|i| i.connect_publishers());
+            }
             self.telemetry.borrow_mut().cycle_start_ns = clock::monotonic_ns();
             let (before, loans_before) = (resources::thread_allocations(), resources::thread_loans());
             let data = matches!(wake, Wake::Data(_));

@@ -94,30 +94,51 @@ pub struct NodeSeen {
 
 /// Every node of the namespace with its liveness; the stale resources of dead ones are removed.
 pub fn scan_nodes(config: &Config) -> (Vec<NodeSeen>, u64) {
+    let seen = list_nodes(config);
+    let cleaned = remove_dead_nodes(config);
+    (seen, cleaned)
+}
+
+/// Every node of the namespace with its liveness, touching nothing: cheap, unlike the cleanup.
+pub fn list_nodes(config: &Config) -> Vec<NodeSeen> {
     let mut seen = Vec::new();
-    let mut cleaned = 0;
-    let listed = Node::<ipc::Service>::list(config, |state| {
-        let (view_details, alive) = match &state {
+    each_node(config, |state| {
+        let (details, alive) = match state {
             NodeState::Alive(v) => (v.details().clone(), true),
             NodeState::Dead(v) => (v.details().clone(), false),
-            _ => return CallbackProgression::Continue,
+            _ => return,
         };
-        if let Some(d) = view_details {
+        if let Some(d) = details {
             seen.push(NodeSeen {
                 name: d.name().as_str().to_string(),
                 pid: d.process_id().value() as u32,
                 alive,
             });
         }
+    });
+    seen
+}
+
+/// Remove the stale resources of every dead node; how many were removed. Tens of milliseconds
+/// for a process with many ports, so nothing urgent should wait behind it.
+pub fn remove_dead_nodes(config: &Config) -> u64 {
+    let mut cleaned = 0;
+    each_node(config, |state| {
         if let NodeState::Dead(v) = state
             && v.try_remove_stale_resources().is_ok()
         {
             cleaned += 1;
         }
+    });
+    cleaned
+}
+
+fn each_node(config: &Config, mut each: impl FnMut(NodeState<ipc::Service>)) {
+    let listed = Node::<ipc::Service>::list(config, |state| {
+        each(state);
         CallbackProgression::Continue
     });
     if let Err(e) = listed {
         warn!("listing the iceoryx2 nodes failed: {e:?}");
     }
-    (seen, cleaned)
 }

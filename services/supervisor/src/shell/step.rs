@@ -113,7 +113,7 @@ impl Shell {
         self.execute(rt, ports, actions);
         if death || (timer && now >= self.next_node_scan) {
             self.next_node_scan = now + self.node_scan_period_ns;
-            self.scan_nodes(rt, clock::monotonic_ns());
+            self.scan_nodes(rt, ports, clock::monotonic_ns());
             let now = clock::monotonic_ns();
             let actions = self.core.tick(now);
             self.execute(rt, ports, actions);
@@ -178,18 +178,20 @@ impl Shell {
     }
 
     /// Remove the stale resources of dead iceoryx2 nodes (so a restarted process finds its slots
-    /// free); a dead node of an adopted instance is one more sign of its death.
-    fn scan_nodes(&mut self, rt: &Runtime, now: u64) {
-        let (nodes, cleaned) = ipc::scan_nodes(&self.iox);
-        if cleaned > 0 {
-            rt.telemetry().count("dead_nodes_cleaned", cleaned);
-        }
-        for n in nodes.iter().filter(|n| !n.alive) {
+    /// free). A dead node is a dead instance, adopted or our own child, even before waitpid can
+    /// reap it (a SIGKILLed process may still be tearing its memory down): its end is decided on,
+    /// the permit revoked with it, before the slow cleanup starts.
+    fn scan_nodes(&mut self, rt: &Runtime, ports: &Ports, now: u64) {
+        let dead: Vec<_> = ipc::list_nodes(&self.iox).into_iter().filter(|n| !n.alive).collect();
+        let mut ended = false;
+        for n in &dead {
             let Some(id) = self.core.id_of(&n.name) else {
                 continue;
             };
-            info!(process = %n.name, pid = n.pid, "dead iceoryx2 node cleaned up");
-            if !self.children.contains_key(&n.pid) && self.core.watched().iter().any(|w| w.1 == n.pid) {
+            if self.core.watched().iter().any(|w| w.1 == n.pid) {
+                // A child's later waitpid finds it no longer ours, so its end is reported once.
+                self.children.remove(&n.pid);
+                ended = true;
                 self.core.on_event(
                     now,
                     Event::Ended {
@@ -199,6 +201,20 @@ impl Shell {
                     },
                 );
             }
+        }
+        if ended {
+            let actions = self.core.tick(now);
+            self.execute(rt, ports, actions);
+        }
+        if dead.is_empty() {
+            return;
+        }
+        let cleaned = ipc::remove_dead_nodes(&self.iox);
+        if cleaned > 0 {
+            rt.telemetry().count("dead_nodes_cleaned", cleaned);
+        }
+        for n in &dead {
+            info!(process = %n.name, pid = n.pid, "dead iceoryx2 node cleaned up");
         }
     }
 
@@ -397,7 +413,7 @@ impl Shell {
         loop {
             let now = clock::monotonic_ns();
             self.reap(now);
-            self.scan_nodes(rt, now);
+            self.scan_nodes(rt, ports, now);
             let actions = self.core.tick(now);
             self.execute(rt, ports, actions);
             if self.core.watched().is_empty() {
