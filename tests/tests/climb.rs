@@ -147,12 +147,14 @@ fn a_clean_climb_completes_within_the_latency_targets_and_writes_its_artifacts()
         hops.len()
     );
     // The target is 1 ms. On this shared 2-core VM without a realtime kernel one climb measures
-    // 0.95 to 2.0 ms at p99 (360 periods, the simulated gyro board's delivery included), so the
-    // test bounds what would be a fault of the set (a period lost or doubled is 35 ms off).
+    // 0.95 to 5.3 ms at p99 (360 periods, the simulated gyro board's delivery included): the host
+    // steals the vCPU of the hot chain for tens of milliseconds at a time (/proc/stat: 1.5 s of a
+    // 15 s climb, gyro samples up to 37 ms late at the highest priority on the core). So the test
+    // bounds what would be a fault of the set: a period lost or doubled is 35 ms off.
     let jitter = c.field("control_period")["jitter_p99_ms"]
         .as_f64()
         .expect("control period");
-    assert!(jitter <= 5.0, "control period jitter p99 {jitter:.3} ms");
+    assert!(jitter <= 10.0, "control period jitter p99 {jitter:.3} ms");
     // Realtime hygiene of the hot chain while the robot climbs: its binaries count their
     // allocations (a counting global allocator). Handling data allocates nothing of its own:
     // beyond iceoryx2 0.10's one allocation per loaned sample (counted as loans), at most a
