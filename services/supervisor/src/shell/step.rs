@@ -182,7 +182,10 @@ impl Shell {
     /// reap it (a SIGKILLed process may still be tearing its memory down): its end is decided on,
     /// the permit revoked with it, before the slow cleanup starts.
     fn scan_nodes(&mut self, rt: &Runtime, ports: &Ports, now: u64) {
-        let dead: Vec<_> = ipc::list_nodes(&self.iox).into_iter().filter(|n| !n.alive).collect();
+        let dead: Vec<_> = ipc::list_nodes(&self.iox)
+            .into_iter()
+            .filter(|n| !n.alive)
+            .collect();
         let mut ended = false;
         for n in &dead {
             let Some(id) = self.core.id_of(&n.name) else {
