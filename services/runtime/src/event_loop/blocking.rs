@@ -82,6 +82,8 @@ pub(super) fn run(
     // Shared with the callback, which the loop below hands to the WaitSet more than once.
     let failure: RefCell<Option<anyhow::Error>> = RefCell::new(None);
     let stopped = Cell::new(false);
+    // Set by any wake-up that is not an input's notification: then every input is looked at.
+    let sweep = Cell::new(false);
     let mut on_wake = |id: WaitSetAttachmentId<ipc::Service>| {
         let wake = if let Some(i) = input_guards.iter().position(|g| id.has_event_from(g)) {
             if let Err(e) = inputs[i].clear_wake() {
@@ -95,10 +97,12 @@ pub(super) fn run(
             }
             fresh.then_some(Wake::Data(i))
         } else if let Some(i) = input_guards.iter().position(|g| id.has_missed_deadline(g)) {
+            sweep.set(true);
             rt.telemetry.borrow_mut().deadline_misses += 1;
             debug!(input = inputs[i].name(), "input deadline missed");
             Some(Wake::Deadline(i))
         } else if let Some(i) = timer_guards.iter().position(|g| id.has_event_from(g)) {
+            sweep.set(true);
             timer_fds[i].clear();
             Some(Wake::Timer(i))
         } else if let (Some(g), Some(t)) = (&spin_guard, &spin_timer)
@@ -108,6 +112,7 @@ pub(super) fn run(
             t.clear();
             None
         } else {
+            sweep.set(true);
             let outcome = if id.has_event_from(&heartbeat) {
                 rt.publish_heartbeat()
             } else if id.has_event_from(&latency) {
@@ -169,10 +174,44 @@ pub(super) fn run(
             WaitSetRunResult::AllEventsHandled => {}
             other => return Err(ws_err(format!("wait ended unexpectedly: {other:?}")).into()),
         }
+        if sweep.replace(false)
+            && let Some(exit) = recover_unnotified(rt, inputs, dispatch)?
+        {
+            return Ok(exit);
+        }
         if let Some(window) = spin_window
             && let Some(exit) = spinning::poll_for(rt, inputs, dispatch, window, &mut |i| arrived(i))?
         {
             return Ok(exit);
         }
     }
+}
+
+/// Data that no notification announced: taken now, and counted (`notifications_lost`).
+///
+/// iceoryx2 0.10 loses a wake-up for good in one interleaving: a notifier that moves the
+/// listener's state from idle to notified while the listener drains (state back to idle, then the
+/// socket emptied, the new datagram with it) leaves it "notified" with nothing to wake on, and
+/// every later notifier skips its datagram. A simulated CAN bus stopped receiving that way (its
+/// drives answered nothing and faulted on the master's heartbeat, every frame on the topic). So
+/// every wake-up that is not an input's (timers, deadlines, the heartbeat) looks at every input;
+/// draining one that has data resets its state, and notifications flow again.
+fn recover_unnotified(
+    rt: &Runtime,
+    inputs: &[&dyn Input],
+    dispatch: &Dispatch<'_>,
+) -> anyhow::Result<Option<Exit>> {
+    for (i, input) in inputs.iter().enumerate() {
+        if input.has_data() {
+            input
+                .clear_wake()
+                .map_err(|e| RuntimeError::WaitSet(format!("input {}: {e}", input.name())))?;
+            rt.telemetry.borrow_mut().count("notifications_lost", 1);
+            debug!(input = input.name(), "data without a notification");
+            if dispatch(Wake::Data(i))? == Flow::Stop {
+                return Ok(Some(Exit::Stopped));
+            }
+        }
+    }
+    Ok(None)
 }

@@ -57,6 +57,13 @@ pub fn run_until_terminated(
                 }
                 wake(false);
             } else if id.has_event_from(&tick_guard) {
+                // A tick drains every input anyway; one with data whose notification iceoryx2
+                // lost (see stair_runtime's event loop) gets its listener reset here too.
+                for input in inputs.iter().filter(|i| i.has_data()) {
+                    if let Err(e) = input.clear_wake() {
+                        warn!("input {}: {e}", input.name());
+                    }
+                }
                 wake(true);
             } else if id.has_event_from(&heartbeat) {
                 if let Err(e) = rt.publish_heartbeat() {
