@@ -198,6 +198,21 @@ impl<T: Message> Publisher<T> {
 
     /// Stamp the header of a filled loan, publish it and wake the readers.
     pub fn publish(&self, loan: Loan<T>, stamp: Stamp) -> Result<(), RuntimeError> {
+        self.publish_notifying(loan, stamp, true)
+    }
+
+    /// A sample whose notification is lost, as iceoryx2 can lose one (the event loop's tests).
+    #[cfg(test)]
+    pub(crate) fn send_unannounced(&self, stamp: Stamp, value: &T) -> Result<(), RuntimeError>
+    where
+        T: Copy,
+    {
+        let mut sample = self.loan()?;
+        *sample = *value;
+        self.publish_notifying(sample, stamp, false)
+    }
+
+    fn publish_notifying(&self, loan: Loan<T>, stamp: Stamp, notify: bool) -> Result<(), RuntimeError> {
         let Loan { mut sample } = loan;
         let seq = self.seq.get() + 1;
         self.seq.set(seq);
@@ -215,9 +230,11 @@ impl<T: Message> Publisher<T> {
             reason: e,
         };
         sample.send().map_err(|e| send_err(reason(e)))?;
-        self.notifier
-            .notify_with_custom_event_id(iceoryx::DATA_EVENT)
-            .map_err(|e| send_err(reason(e)))?;
+        if notify {
+            self.notifier
+                .notify_with_custom_event_id(iceoryx::DATA_EVENT)
+                .map_err(|e| send_err(reason(e)))?;
+        }
         let sent_ns = clock::monotonic_ns();
         let mut t = self.telemetry.borrow_mut();
         t.samples_out += 1;

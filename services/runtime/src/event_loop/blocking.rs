@@ -215,3 +215,66 @@ fn recover_unnotified(
     }
     Ok(None)
 }
+
+#[cfg(test)]
+mod tests {
+    use std::cell::Cell;
+    use std::time::Duration;
+
+    use shm_types::{GyroSample, topics};
+
+    use crate::{Flow, Runtime, RuntimeOptions, Stamp, Wake, clock};
+
+    #[test]
+    fn data_whose_notification_was_lost_is_taken_at_the_next_timer() {
+        let ipc = stair_config::ipc::IpcConfig {
+            prefix: format!("sweep{}_", std::process::id()),
+            root_path: "/tmp/iceoryx2/".into(),
+            creation_timeout_ms: 500,
+            cleanup_dead_nodes: true,
+        };
+        {
+            let rt = Runtime::start("sweep", &ipc, RuntimeOptions::default()).unwrap();
+            let rx = rt.subscriber(&topics::GYRO, None).unwrap();
+            let tx = rt.publisher(&topics::GYRO).unwrap();
+            let (ticks, sent_at_tick, got_at_tick) = (Cell::new(0u32), Cell::new(0u32), Cell::new(0u32));
+            rt.run(&[&rx], &[Duration::from_millis(5)], |wake| {
+                match wake {
+                    Wake::Data(_) => {
+                        if let Some(s) = rx.receive()? {
+                            assert_eq!(s.board_seq, 7);
+                            got_at_tick.set(ticks.get());
+                            return Ok(Flow::Stop);
+                        }
+                    }
+                    Wake::Timer(_) => {
+                        ticks.set(ticks.get() + 1);
+                        if ticks.get() == 2 {
+                            let g = GyroSample {
+                                rates_rad_s: [0.0; 3],
+                                board_seq: 7,
+                                flags: 0,
+                            };
+                            tx.send_unannounced(Stamp::sensor(clock::monotonic_ns()), &g)?;
+                            sent_at_tick.set(ticks.get());
+                        }
+                        if ticks.get() > 200 {
+                            return Ok(Flow::Stop);
+                        }
+                    }
+                    Wake::Deadline(_) => {}
+                }
+                Ok(Flow::Continue)
+            })
+            .unwrap();
+            assert_eq!(sent_at_tick.get(), 2);
+            assert_eq!(
+                got_at_tick.get(),
+                2,
+                "taken right after the timer wake-up it was sent in, never notified"
+            );
+            assert_eq!(rt.telemetry().counter("notifications_lost"), 1);
+        }
+        let _ = crate::iceoryx::remove_prefix_leftovers(&ipc.prefix);
+    }
+}
