@@ -201,19 +201,15 @@ fn recover_unnotified(
     inputs: &[&dyn Input],
     dispatch: &Dispatch<'_>,
 ) -> anyhow::Result<Option<Exit>> {
-    for (i, input) in inputs.iter().enumerate() {
-        if input.has_data() {
-            input
-                .clear_wake()
-                .map_err(|e| RuntimeError::WaitSet(format!("input {}: {e}", input.name())))?;
-            rt.telemetry.borrow_mut().count("notifications_lost", 1);
-            debug!(input = input.name(), "data without a notification");
-            if dispatch(Wake::Data(i))? == Flow::Stop {
-                return Ok(Some(Exit::Stopped));
-            }
-        }
-    }
-    Ok(None)
+    spinning::poll_round(inputs, dispatch, &mut |i| {
+        let input = inputs[i];
+        input
+            .clear_wake()
+            .map_err(|e| RuntimeError::WaitSet(format!("input {}: {e}", input.name())))?;
+        rt.telemetry.borrow_mut().count("notifications_lost", 1);
+        debug!(input = input.name(), "data without a notification");
+        Ok(())
+    })
 }
 
 #[cfg(test)]

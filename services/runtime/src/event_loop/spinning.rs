@@ -24,15 +24,16 @@ fn yield_core() {
     }
 }
 
-/// One round over the inputs: dispatch each that has data. `Some(exit)` when the handler stopped.
-fn poll_round(
+/// One round over the inputs: dispatch each that has data, `on_data(i)` just before. `Some(exit)`
+/// when the handler stopped.
+pub(super) fn poll_round(
     inputs: &[&dyn Input],
     dispatch: &Dispatch<'_>,
-    on_data: &mut impl FnMut(usize),
+    on_data: &mut impl FnMut(usize) -> anyhow::Result<()>,
 ) -> anyhow::Result<Option<Exit>> {
     for (i, input) in inputs.iter().enumerate() {
         if input.has_data() {
-            on_data(i);
+            on_data(i)?;
             if dispatch(Wake::Data(i))? == Flow::Stop {
                 return Ok(Some(Exit::Stopped));
             }
@@ -61,6 +62,7 @@ pub(super) fn poll_for(
         let found = poll_round(inputs, dispatch, &mut |i| {
             any = true;
             on_data(i);
+            Ok(())
         })?;
         if let Some(exit) = found {
             return Ok(Some(exit));
@@ -142,6 +144,7 @@ pub(super) fn run(
             if let Some(s) = silences[i].as_mut() {
                 s.since_ns = received_at;
             }
+            Ok(())
         })?;
         if let Some(exit) = exit {
             return Ok(exit);

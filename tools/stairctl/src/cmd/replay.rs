@@ -113,7 +113,8 @@ fn laser(args: LaserArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn opt(v: Option<f64>, digits: usize) -> String {
+/// A figure with `digits` decimals, or "-" where there is none.
+pub(crate) fn opt(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "-".to_string(), |x| format!("{x:.digits$}"))
 }
 

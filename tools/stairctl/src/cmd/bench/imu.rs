@@ -12,6 +12,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use crate::cmd::replay::opt;
 use anyhow::Context;
 use estimator::replay::metrics::RmsAccumulator;
 use estimator::replay::{self, BroadMetrics, ImuSample, TiltRate};
@@ -264,15 +265,14 @@ fn print_table(r: &Report) {
         "{:<56} {:>7}  {:>10}  {:>10}  {:>6}  {:>10}",
         "", "", "deg", "deg", "", "deg"
     );
-    let f = |v: Option<f64>, d: usize| v.map_or_else(|| "-".to_string(), |x| format!("{x:.d$}"));
     for t in &r.trials {
         println!(
             "{:<56} {:>7}  {:>10.3}  {:>10}  {:>6}  {:>10.3}",
             t.file,
             t.scored,
             t.ours.inclination_rmse_deg,
-            f(t.vqf_6d_inclination_rmse_deg, 3),
-            f(t.ratio, 2),
+            opt(t.vqf_6d_inclination_rmse_deg, 3),
+            opt(t.ratio, 2),
             t.ours.heading_rmse_deg
         );
     }
