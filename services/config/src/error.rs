@@ -56,6 +56,16 @@ impl ConfigError {
         }
     }
 
+    pub(crate) fn schema(file: &Path, key: &str, reason: &str) -> Self {
+        Self {
+            file: file.to_path_buf(),
+            kind: ConfigErrorKind::Schema {
+                key: key.to_string(),
+                reason: reason.to_string(),
+            },
+        }
+    }
+
     pub(crate) fn not_found(looked: Vec<PathBuf>) -> Self {
         Self {
             file: PathBuf::new(),

@@ -22,6 +22,9 @@ pub const DEPLOYED_DIR: &str = "/etc/stair";
 /// A marker file that identifies a configuration directory when searching upwards.
 const MARKER: &str = "robot.toml";
 
+/// The subdirectory that holds the profiles' overlays (`profiles/<name>/<file>.toml`).
+pub const PROFILES_DIR: &str = "profiles";
+
 /// The directory holding the project's TOML files.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ConfigDir {
@@ -114,6 +117,43 @@ impl ConfigDir {
     /// Load and validate `name` (for example `"robot.toml"`).
     pub fn load<T: DeserializeOwned + Validate>(&self, name: &str) -> Result<T, ConfigError> {
         crate::load(&self.path(name))
+    }
+
+    /// The file `name` as profile `profile` has it: `profiles/<profile>/<name>` when the profile
+    /// overlays that file (usually `extends`-ing the base one), else the base `name` itself.
+    ///
+    /// A profile (`paper`, `baseline`, `beyond`) is a set of such overlays on the owning crates'
+    /// files: the one vocabulary `stairctl climb --algorithm` stages for the process set and
+    /// `stairctl eval` loads for the fast-mode harness.
+    pub fn profile_path(&self, profile: &str, name: &str) -> PathBuf {
+        let overlay = self.root.join(PROFILES_DIR).join(profile).join(name);
+        if overlay.is_file() {
+            overlay
+        } else {
+            self.path(name)
+        }
+    }
+
+    /// Load and validate `name` as profile `profile` has it ([`ConfigDir::profile_path`]).
+    pub fn load_profile<T: DeserializeOwned + Validate>(
+        &self,
+        profile: &str,
+        name: &str,
+    ) -> Result<T, ConfigError> {
+        crate::load(&self.profile_path(profile, name))
+    }
+
+    /// The profiles this directory defines (the names of `profiles/`' subdirectories), sorted.
+    pub fn profiles(&self) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(self.root.join(PROFILES_DIR))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()))
+            .filter_map(|e| e.file_name().into_string().ok())
+            .collect();
+        names.sort();
+        names
     }
 }
 
