@@ -325,7 +325,7 @@ fn a_silent_input_wakes_the_loop_through_its_deadline() {
     let mut woke = Vec::new();
     rt.run(&[&sub], &[], |w| {
         woke.push(w);
-        Ok(if matches!(w, stair_runtime::Wake::Deadline(0)) {
+        Ok(if matches!(w, stair_runtime::Wake::Deadline(i) if i.is(&sub)) {
             stair_runtime::Flow::Stop
         } else {
             stair_runtime::Flow::Continue
@@ -333,7 +333,10 @@ fn a_silent_input_wakes_the_loop_through_its_deadline() {
     })
     .unwrap();
     assert!(start.elapsed() >= Duration::from_millis(20) && start.elapsed() < Duration::from_secs(2));
-    assert_eq!(woke.last(), Some(&stair_runtime::Wake::Deadline(0)));
+    assert_eq!(
+        woke.last(),
+        Some(&stair_runtime::Wake::Deadline(stair_runtime::InputId::of(&sub)))
+    );
     assert_eq!(rt.telemetry().deadline_misses, 1);
 }
 

@@ -66,6 +66,8 @@ pub struct Controller {
     attitude_limits: AttitudeLimits,
     laser_max_range_m: f64,
     wall_max_age_s: f64,
+    /// controller.toml `sequencer.landing_slow_down`: the wall ahead reaches the sequencer.
+    landing_slow_down: bool,
     max_track_speed_m_s: f64,
     track_separation_m: f64,
     max_held_steps: u32,
@@ -118,6 +120,7 @@ impl Controller {
             },
             laser_max_range_m: robot.sensors.laser.max_range_m,
             wall_max_age_s: params.sequencer.wall_max_age_s,
+            landing_slow_down: params.sequencer.landing_slow_down,
             max_track_speed_m_s: robot.tracks.max_speed_m_s,
             track_separation_m: robot.tracks.separation_m,
             max_held_steps: (params.inputs.hold_last_command_s * params.rate_hz + 1e-9).floor() as u32,
@@ -142,12 +145,15 @@ impl Controller {
         self.last_time_s = Some(t);
         // The wall observation is up to wall_max_age_s old: move it by the distance driven since.
         let driven_speed = self.last_good.map_or(0.0, |c| c.forward_speed_m_s.max(0.0));
-        let wall_ahead_m = inputs.wall_ahead.and_then(|w| {
-            check_wall(&w, self.laser_max_range_m, self.wall_max_age_s)
-                .map(|d| (d - driven_speed * w.age_s).max(0.0))
-                .map_err(|why| self.counts.record(why))
-                .ok()
-        });
+        let wall_ahead_m = inputs
+            .wall_ahead
+            .filter(|_| self.landing_slow_down)
+            .and_then(|w| {
+                check_wall(&w, self.laser_max_range_m, self.wall_max_age_s)
+                    .map(|d| (d - driven_speed * w.age_s).max(0.0))
+                    .map_err(|why| self.counts.record(why))
+                    .ok()
+            });
         let seq = self.sequencer.update(&SequencerInput {
             time_s: t,
             pitch_rad: attitude.pitch_rad,

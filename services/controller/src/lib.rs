@@ -24,6 +24,7 @@ pub mod params;
 pub mod poles;
 pub mod rejection;
 pub mod sequencer;
+pub mod task;
 
 pub use baseline::{BaselineController, Decimator};
 pub use centering::{CenteringController, CenteringState, CentreObservation};

@@ -102,6 +102,9 @@ pub struct SequencerParams {
     /// Pitch below which the robot is levelling out on the landing, held for `level_hold_s` = top.
     pub level_pitch_deg: f64,
     pub level_hold_s: f64,
+    /// Slow down before the landing, from the laser's wall ahead (the paper did not: "the velocity
+    /// at the top is not reduced, resulting in an abrupt landing").
+    pub landing_slow_down: bool,
     /// Start slowing down when the wall ahead (seen by the laser at the top) is this close.
     pub slow_down_wall_m: f64,
     /// Be at the landing speed when the wall ahead is this close.

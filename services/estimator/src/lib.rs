@@ -29,6 +29,7 @@ pub mod quat;
 pub mod replay;
 mod state;
 pub mod status;
+pub mod task;
 pub mod update;
 
 pub use filter::{AttitudeEstimate, AttitudeFilter, Fused, GyroOutcome};

@@ -37,6 +37,20 @@ pub struct ProcessParams {
     pub resume_max_age_s: f64,
     /// The gyro stream silent this long: the estimate is published degraded, coasting.
     pub gyro_deadline_s: f64,
+    /// When a heading observation is fused: at its scan's or frame's own time (late-measurement
+    /// handling through the filter's history), or when it arrives, as a filter without a history
+    /// would (the paper's).
+    pub fuse_headings_at: FuseAt,
+}
+
+/// See [`ProcessParams::fuse_headings_at`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FuseAt {
+    /// The sample's acquisition time (the header's `acquired_ns`).
+    Measurement,
+    /// The time the observation was published to the estimator (the header's `published_ns`).
+    Arrival,
 }
 
 /// Continuous-time noises the filter assumes (paper eqs. 7 and 9: N_r and N_w).

@@ -16,6 +16,7 @@ pub mod carmen;
 pub mod laser;
 pub mod params;
 pub mod replay;
+pub mod task;
 pub mod vision;
 
 pub use params::PerceptionParams;

@@ -30,7 +30,7 @@ mod runtime;
 pub mod telemetry;
 
 pub use error::RuntimeError;
-pub use event_loop::{Exit, Flow, WaitMode, Wake};
+pub use event_loop::{Exit, Flow, InputId, WaitMode, Wake};
 pub use fd_input::FdInput;
 pub use lifecycle::{LifecycleEndpoint, Transition, process_name};
 pub use port::{Input, Loan, Publisher, Received, Stamp, Subscriber, Waitable};

@@ -13,7 +13,7 @@
 //! let rt = Runtime::from_config(&name, &dir)?;
 //! let lifecycle = LifecycleEndpoint::open(&rt)?;
 //! rt.run(&[&lifecycle, &attitude], &[period], |wake| {
-//!     if wake == Wake::Data(0) {
+//!     if let Wake::Data(id) = wake && id.is(&lifecycle) {
 //!         lifecycle.serve(|cmd| match cmd {
 //!             LifecycleCommand::CONFIGURE => Transition::done(ProcessState::INACTIVE),
 //!             LifecycleCommand::ACTIVATE => { controller.activate(); Transition::done(ProcessState::ACTIVE) }

@@ -145,16 +145,14 @@ pub fn run(
         link_was_up: bus.link_up(),
     };
     rt.set_state(ProcessState::STARTING);
-    const BUS: usize = 0;
-    const TRACKS: usize = 1;
-    const PERMITS: usize = 2;
-    let inputs: [&dyn Input; 3] = [bus.input(), &tracks, &permits];
+    let bus_input = bus.input();
+    let inputs: [&dyn Input; 3] = [bus_input, &tracks, &permits];
     let timers = [cfg.gate.can_cycle()];
     info!(process = rt.name(), "CAN master and actuator gate running");
     rt.run(&inputs, &timers, |wake| {
         let now = clock::monotonic_ns();
         match wake {
-            Wake::Data(TRACKS) => {
+            Wake::Data(i) if i.is(&tracks) => {
                 let mut newest = None;
                 while let Some(s) = tracks.receive()? {
                     newest = Some(s);
@@ -173,7 +171,7 @@ pub fn run(
                     p.actuate(now)?;
                 }
             }
-            Wake::Data(PERMITS) => {
+            Wake::Data(i) if i.is(&permits) => {
                 let mut newest = None;
                 while let Some(s) = permits.receive()? {
                     newest = Some(PermitSeen {
@@ -186,9 +184,10 @@ pub fn run(
                     p.actuate(now)?;
                 }
             }
-            Wake::Data(BUS) => p.drain_bus()?,
-            Wake::Data(_) => {}
-            Wake::Deadline(_) => p.actuate(now)?,
+            Wake::Data(i) if i.is(bus_input) => p.drain_bus()?,
+            // Only the track command has a deadline: its silence stops the tracks.
+            Wake::Deadline(i) if i.is(&tracks) => p.actuate(now)?,
+            Wake::Data(_) | Wake::Deadline(_) => return Err(wake.unrouted()),
             Wake::Timer(_) => p.cycle(now)?,
         }
         Ok(Flow::Continue)

@@ -13,7 +13,7 @@ use tracing::{debug, info};
 
 use super::anticipate::{Anticipation, Next};
 use super::timer_fd::TimerFd;
-use super::{Dispatch, Exit, Flow, Wake, spinning};
+use super::{Dispatch, Exit, Flow, InputId, Wake, spinning};
 use crate::{Input, Runtime, RuntimeError, clock};
 
 pub(super) fn run(
@@ -95,12 +95,12 @@ pub(super) fn run(
             if fresh {
                 arrived(i);
             }
-            fresh.then_some(Wake::Data(i))
+            fresh.then_some(Wake::Data(InputId::of(inputs[i])))
         } else if let Some(i) = input_guards.iter().position(|g| id.has_missed_deadline(g)) {
             sweep.set(true);
             rt.telemetry.borrow_mut().deadline_misses += 1;
             debug!(input = inputs[i].name(), "input deadline missed");
-            Some(Wake::Deadline(i))
+            Some(Wake::Deadline(InputId::of(inputs[i])))
         } else if let Some(i) = timer_guards.iter().position(|g| id.has_event_from(g)) {
             sweep.set(true);
             timer_fds[i].clear();

@@ -22,14 +22,48 @@ use stair_config::processes::WaitStrategy;
 use crate::{Input, Runtime, clock, resources};
 
 /// Why the handler was called.
+///
+/// An input's wake-up names the input itself, not its place in the list handed to
+/// [`Runtime::run`]: a handler routes with `Wake::Data(id) if id.is(&attitude)`, so reordering the
+/// list can never send samples to the wrong arm, and a wake-up no arm claims is an error
+/// ([`Wake::unrouted`]) rather than someone else's data.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wake {
-    /// `inputs[i]` was notified: receive from it.
-    Data(usize),
-    /// `inputs[i]` has been silent for longer than its deadline.
-    Deadline(usize),
+    /// This input was notified: receive from it.
+    Data(InputId),
+    /// This input has been silent for longer than its deadline.
+    Deadline(InputId),
     /// `timers[i]` fired.
     Timer(usize),
+}
+
+impl Wake {
+    /// The error for a wake-up no arm of the handler routes (a programming fault of the process,
+    /// reported instead of silently dropped).
+    pub fn unrouted(self) -> anyhow::Error {
+        anyhow::anyhow!("wake-up {self:?} is routed to no handler")
+    }
+}
+
+/// Which input woke the loop: the input's own address, stable while [`Runtime::run`] borrows it.
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+pub struct InputId(usize);
+
+impl InputId {
+    pub fn of(input: &dyn Input) -> Self {
+        Self(std::ptr::from_ref(input).cast::<()>().addr())
+    }
+
+    /// This id is `input`'s.
+    pub fn is(self, input: &dyn Input) -> bool {
+        self == Self::of(input)
+    }
+}
+
+impl std::fmt::Debug for InputId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "InputId({:#x})", self.0)
+    }
 }
 
 /// What the handler wants next.
@@ -123,8 +157,8 @@ impl Runtime {
 
         // Samples may already be queued (history, or sent before this process's listener existed and
         // so never notified): offer every input once before waiting.
-        for i in 0..inputs.len() {
-            if dispatch(Wake::Data(i))? == Flow::Stop {
+        for input in inputs {
+            if dispatch(Wake::Data(InputId::of(*input)))? == Flow::Stop {
                 return Ok(Exit::Stopped);
             }
         }

@@ -13,7 +13,7 @@ use std::time::Duration;
 use iceoryx2_bb_posix::signal::SignalHandler;
 use tracing::{debug, info};
 
-use super::{Dispatch, Exit, Flow, Wake};
+use super::{Dispatch, Exit, Flow, InputId, Wake};
 use crate::{Input, Runtime, clock};
 
 /// Give the core to the next process of its run queue (returns at once when there is none).
@@ -34,7 +34,7 @@ pub(super) fn poll_round(
     for (i, input) in inputs.iter().enumerate() {
         if input.has_data() {
             on_data(i)?;
-            if dispatch(Wake::Data(i))? == Flow::Stop {
+            if dispatch(Wake::Data(InputId::of(*input)))? == Flow::Stop {
                 return Ok(Some(Exit::Stopped));
             }
         }
@@ -163,7 +163,7 @@ pub(super) fn run(
                 s.since_ns = now;
                 rt.telemetry.borrow_mut().deadline_misses += 1;
                 debug!(input = inputs[i].name(), "input deadline missed");
-                if dispatch(Wake::Deadline(i))? == Flow::Stop {
+                if dispatch(Wake::Deadline(InputId::of(inputs[i])))? == Flow::Stop {
                     return Ok(Exit::Stopped);
                 }
             }

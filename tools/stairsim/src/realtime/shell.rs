@@ -145,14 +145,14 @@ pub fn run(
         let now = clock::monotonic_ns();
         let mut faults_changed = false;
         match wake {
-            Wake::Data(0) => {
+            Wake::Data(i) if i.is(&can_rx) => {
                 while let Some(s) = can_rx.receive()? {
                     if s.header().source != own {
                         world.on_can_frame(&from_bus(&s), now, &mut out);
                     }
                 }
             }
-            Wake::Data(1) => {
+            Wake::Data(i) if i.is(&fault_rx) => {
                 while let Some(f) = fault_rx.receive()? {
                     match faults.request(&f, now) {
                         Ok(()) => {
@@ -166,7 +166,7 @@ pub fn run(
                     }
                 }
             }
-            Wake::Data(_) => {
+            Wake::Data(i) if i.is(&command_rx) => {
                 if let Some(c) = command_rx.receive_latest()?
                     && !world.set_arm(c.arm_angle_rad)
                 {
@@ -218,7 +218,7 @@ pub fn run(
                     world.end(Outcome::TimedOut);
                 }
             }
-            Wake::Deadline(_) => {}
+            Wake::Data(_) | Wake::Deadline(_) => return Err(wake.unrouted()),
         }
         if faults_changed {
             fault_state = faults.state();

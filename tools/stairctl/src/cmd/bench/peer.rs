@@ -154,17 +154,18 @@ fn runtime(ipc: &IpcConfig, cores: Vec<usize>) -> anyhow::Result<(Histogram, His
     let (mut hs, mut hf) = (new_histogram(), new_histogram());
     rt.run(&[&small, &frame], &[], |wake| {
         match wake {
-            Wake::Data(0) => {
+            Wake::Data(i) if i.is(&small) => {
                 while let Some(s) = small.receive()? {
                     hs.saturating_record(s.hop_ns().max(1));
                 }
             }
-            Wake::Data(_) => {
+            Wake::Data(i) if i.is(&frame) => {
                 while let Some(s) = frame.receive()? {
                     hf.saturating_record(s.hop_ns().max(1));
                 }
             }
-            _ => {}
+            Wake::Data(_) => return Err(wake.unrouted()),
+            Wake::Deadline(_) | Wake::Timer(_) => {}
         }
         Ok(Flow::Continue)
     })

@@ -138,7 +138,7 @@ fn acq(rt: &Runtime) -> anyhow::Result<()> {
     rpdo.len = 8;
     rt.run(&[&rx, &tracks], &[], |wake| {
         match wake {
-            Wake::Data(0) => {
+            Wake::Data(i) if i.is(&rx) => {
                 while let Some(f) = rx.receive()? {
                     if f.header().source == own {
                         continue;
@@ -149,7 +149,7 @@ fn acq(rt: &Runtime) -> anyhow::Result<()> {
                     gyro.send(Stamp::sensor(f.received_ns()), &g)?;
                 }
             }
-            Wake::Data(_) => {
+            Wake::Data(i) if i.is(&tracks) => {
                 while let Some(t) = tracks.receive()? {
                     rpdo.data[..4].copy_from_slice(&(t.left_m_s as f32).to_le_bytes());
                     rpdo.data[4..].copy_from_slice(&(t.right_m_s as f32).to_le_bytes());
@@ -159,7 +159,8 @@ fn acq(rt: &Runtime) -> anyhow::Result<()> {
                         .record(loop_latency, written.saturating_sub(t.header().origin_ns));
                 }
             }
-            _ => {}
+            Wake::Data(_) => return Err(wake.unrouted()),
+            Wake::Deadline(_) | Wake::Timer(_) => {}
         }
         Ok(Flow::Continue)
     })?;
