@@ -4,7 +4,7 @@
 //!
 //! What is compared, and why it is like with like:
 //! - Heading. The controller and both heading sensors use the body-plane heading (the staircase's
-//!   y axis seen in the body's x-y plane, [`wiring::body_plane_heading`]); the filter's
+//!   y axis seen in the body's x-y plane, [`body_plane_heading`]); the filter's
 //!   `heading_rad` is instead the ZYX yaw of the same attitude, which on the 34 deg flight is
 //!   `atan(tan(theta) / cos(pitch))`, about 20 % larger. The truth's `Truth::heading` is the
 //!   simulator's support-plane yaw theta; with `R_SB = Ry(-slope) Rz(theta) Rx(roll)` the
@@ -32,7 +32,6 @@ use serde::Serialize;
 use stairsim::Simulator;
 
 use crate::stack::{LogEntry, Stack};
-use crate::wiring;
 
 /// The bias estimate against the truth at one instant, deg/s, axes body x, y, z.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -234,7 +233,7 @@ impl AccuracyTracker {
         if self.ascent != Ascent::During || (est.t - t).abs() > 1e-9 {
             return;
         }
-        if let Some(h) = wiring::body_plane_heading(&est) {
+        if let Some(h) = body_plane_heading(&est) {
             self.heading.add(wrap_angle(h - true_body_plane_heading(sim)));
         }
         self.yaw_zyx.add(wrap_angle(est.heading_rad - truth.yaw_zyx));
@@ -310,6 +309,12 @@ impl AccuracyTracker {
             bias_period_s: self.bias_period_s,
         }
     }
+}
+
+/// The heading the controller acts on and both heading sensors measure: the staircase's y axis
+/// seen in the body's x-y plane (what `estimator::task` publishes as the estimate's heading).
+fn body_plane_heading(est: &AttitudeEstimate) -> Option<f64> {
+    estimator::update::predicted_heading(&est.q, estimator::HeadingModel::BodyPlane)
 }
 
 fn bias_sample(t: f64, est: &AttitudeEstimate, sim: &Simulator) -> BiasSample {

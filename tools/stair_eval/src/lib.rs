@@ -2,19 +2,21 @@
 //! libraries) climbing the simulator's calibrated staircase in fast mode, scored as the paper's
 //! Table 1 (V_eff, theta_RMS, RMS ln(d_L/d_R)) plus wall contacts, completion and landing speed.
 //!
-//! Three algorithms ([`Algorithm`]):
+//! Three algorithms ([`Algorithm`]), each a profile of the process set's own configuration
+//! (`config/profiles/<name>/`, overlays on perception.toml, estimator.toml and controller.toml, the
+//! same `stairctl climb --algorithm` stages):
 //! - `paper`: laser walls and vision stair edges -> the attitude Kalman filter with gyros and tilt
-//!   -> the model-based heading controller at 30 Hz with hysteresis centering (paper sections 3-6);
-//!   vision at the rate configured for it, results fused when they arrive, abrupt landing.
+//!   -> the model-based heading controller with hysteresis centering (paper sections 3-6); vision at
+//!   about 10 Hz, headings fused when they arrive, abrupt landing.
 //! - `baseline`: the paper's previous algorithm (its reference \[3\]): vision only at 4 Hz, the
-//!   kinematic proportional law, the centre position moving the reference all the time; no filter.
+//!   kinematic proportional law on vision's heading, the centre moving the reference all the time.
 //! - `beyond`: what this implementation adds: every frame (30 Hz), late-measurement fusion at the
 //!   samples' own times, the landing slow-down from the laser's wall ahead, a tuned speed.
 //!
 //! No algorithm reads the scenario or the ground truth: the [`stack::Stack`] sees only the sensor
-//! samples the simulator delivers, plus `config/robot.toml`, `perception.toml`, `estimator.toml`,
-//! `controller.toml` and `eval.toml`. The glue is in [`wiring`] (library types only, for the
-//! processes to reuse) and [`sim_io`] (the simulator's sample types).
+//! samples the simulator delivers, as the messages the acquisition processes publish for them
+//! ([`sim_io`]), plus `config/robot.toml`, the profile's files and `eval.toml`. It runs the processes' own tasks (`perception::task`, `estimator::task`,
+//! `controller::task`): there is no second copy of the wiring to drift from the deployed one.
 
 pub mod accuracy;
 pub mod delay;
@@ -23,15 +25,14 @@ pub mod run;
 pub mod shadow;
 pub mod sim_io;
 pub mod stack;
-pub mod wiring;
 
 use serde::Serialize;
 
 pub use accuracy::{AccuracyTracker, BiasSample, EstimatorAccuracy};
 pub use params::EvalParams;
-pub use run::{AlgorithmSummary, ClimbSummary, Setup, SetupError};
+pub use run::{AlgorithmSummary, ClimbSummary, Profile, Setup, SetupError};
 pub use shadow::Shadowed;
-pub use stack::{Pipeline, PipelineStats, Stack};
+pub use stack::{PipelineStats, Stack};
 
 /// Which software climbs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]

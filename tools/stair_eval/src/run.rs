@@ -8,7 +8,7 @@
 use std::ops::Range;
 
 use controller::ControllerParams;
-use estimator::{EstimatorParams, FilterSettings, MotionSettings, SensorLimits};
+use estimator::EstimatorParams;
 use perception::PerceptionParams;
 use serde::Serialize;
 use stair_config::robot::RobotModel;
@@ -18,7 +18,7 @@ use stairsim::{ClimbReport, Outcome, Scenario, run_climb_observed};
 use crate::Algorithm;
 use crate::accuracy::{AccuracyTracker, EstimatorAccuracy};
 use crate::params::EvalParams;
-use crate::stack::{Pipeline, PipelineStats, Stack};
+use crate::stack::{PipelineStats, Stack};
 
 /// The scenario the evaluation climbs (`config/scenarios/<name>.toml`).
 pub const SCENARIO: &str = "paper_staircase";
@@ -32,9 +32,6 @@ pub const BIAS_SAMPLE_PERIOD_S: f64 = 0.1;
 pub enum SetupError {
     #[error(transparent)]
     Config(#[from] ConfigError),
-    /// A profile's controller overrides make an invalid controller configuration.
-    #[error("eval.toml: {profile}.controller: {problems}")]
-    Overrides { profile: &'static str, problems: String },
     #[error("{algorithm}: {source}")]
     Design {
         algorithm: Algorithm,
@@ -42,18 +39,33 @@ pub enum SetupError {
     },
 }
 
+/// One algorithm's configuration: the process set's own files as its profile has them
+/// (`config/profiles/<name>/`, [`ConfigDir::load_profile`]).
+#[derive(Debug, Clone)]
+pub struct Profile {
+    pub perception: PerceptionParams,
+    pub estimator: EstimatorParams,
+    pub controller: ControllerParams,
+}
+
+impl Profile {
+    pub fn load(dir: &ConfigDir, algorithm: Algorithm) -> Result<Self, ConfigError> {
+        let name = algorithm.name();
+        Ok(Self {
+            perception: dir.load_profile(name, PerceptionParams::FILE)?,
+            estimator: dir.load_profile(name, "estimator.toml")?,
+            controller: dir.load_profile(name, controller::CONFIG_FILE)?,
+        })
+    }
+}
+
 /// Everything a climb needs, loaded and validated once.
 #[derive(Debug, Clone)]
 pub struct Setup {
     pub robot: RobotModel,
     pub scenario: Scenario,
-    pub perception: PerceptionParams,
-    pub filter: FilterSettings,
-    /// estimator.toml `process.tilt_sigma_deg`: what the estimator process tells the filter.
-    pub tilt_sigma_rad: f64,
-    /// estimator.toml `[motion]`: the tracks' acceleration taken out of the tilt readings.
-    pub motion: MotionSettings,
-    pub controller: ControllerParams,
+    /// Each algorithm's profile, in [`Algorithm::ALL`]'s order.
+    pub profiles: [Profile; 3],
     pub eval: EvalParams,
 }
 
@@ -186,52 +198,20 @@ impl AlgorithmSummary {
 }
 
 impl Setup {
-    /// Load robot.toml, the scenario, perception/estimator/controller.toml and eval.toml from `dir`.
+    /// Load robot.toml, the scenario, every profile's perception/estimator/controller.toml and
+    /// eval.toml from `dir`; checks that every profile's controller designs.
     pub fn load(dir: &ConfigDir) -> Result<Self, SetupError> {
-        Self::from_parts(
-            dir.load("robot.toml")?,
-            dir.load(&format!("scenarios/{SCENARIO}.toml"))?,
-            dir.load(PerceptionParams::FILE)?,
-            &dir.load::<EstimatorParams>("estimator.toml")?,
-            dir.load(controller::CONFIG_FILE)?,
-            dir.load(EvalParams::FILE)?,
-        )
-    }
-
-    /// The setup from already loaded (and validated) files; checks that every profile's controller
-    /// overrides still make a valid controller configuration and that every controller designs.
-    pub fn from_parts(
-        robot: RobotModel,
-        scenario: Scenario,
-        perception: PerceptionParams,
-        estimator: &EstimatorParams,
-        controller: ControllerParams,
-        eval: EvalParams,
-    ) -> Result<Self, SetupError> {
         let setup = Self {
-            filter: FilterSettings::new(estimator, SensorLimits::from_robot(&robot)),
-            tilt_sigma_rad: estimator.process.tilt_sigma_deg.to_radians(),
-            motion: MotionSettings::new(estimator, &robot),
-            robot,
-            scenario,
-            perception,
-            controller,
-            eval,
+            robot: dir.load("robot.toml")?,
+            scenario: dir.load(&format!("scenarios/{SCENARIO}.toml"))?,
+            profiles: [
+                Profile::load(dir, Algorithm::ALL[0])?,
+                Profile::load(dir, Algorithm::ALL[1])?,
+                Profile::load(dir, Algorithm::ALL[2])?,
+            ],
+            eval: dir.load(EvalParams::FILE)?,
         };
         for algorithm in Algorithm::ALL {
-            let pipeline = setup.pipeline(algorithm);
-            let problems = stair_config::check(&pipeline.controller);
-            if !problems.is_empty() {
-                let problems = problems
-                    .iter()
-                    .map(|p| format!("{}: {}", p.key, p.reason))
-                    .collect::<Vec<_>>()
-                    .join("; ");
-                return Err(SetupError::Overrides {
-                    profile: algorithm.name(),
-                    problems,
-                });
-            }
             setup.stack(algorithm)?;
         }
         Ok(setup)
@@ -243,22 +223,25 @@ impl Setup {
         Self::load(&ConfigDir::discover(explicit)?)
     }
 
-    pub fn pipeline(&self, algorithm: Algorithm) -> Pipeline {
-        Pipeline::new(algorithm, &self.eval, &self.controller)
+    fn index(algorithm: Algorithm) -> usize {
+        Algorithm::ALL
+            .iter()
+            .position(|&a| a == algorithm)
+            .expect("every algorithm is in ALL")
+    }
+
+    pub fn profile(&self, algorithm: Algorithm) -> &Profile {
+        &self.profiles[Self::index(algorithm)]
+    }
+
+    pub fn profile_mut(&mut self, algorithm: Algorithm) -> &mut Profile {
+        &mut self.profiles[Self::index(algorithm)]
     }
 
     /// A fresh stack running `algorithm`.
     pub fn stack(&self, algorithm: Algorithm) -> Result<Stack, SetupError> {
-        Stack::new(
-            self.pipeline(algorithm),
-            &self.robot,
-            &self.perception,
-            &self.filter,
-            self.tilt_sigma_rad,
-            self.motion,
-            &self.eval,
-        )
-        .map_err(|source| SetupError::Design { algorithm, source })
+        Stack::new(self.profile(algorithm), &self.robot, &self.eval)
+            .map_err(|source| SetupError::Design { algorithm, source })
     }
 
     /// One climb: the simulator's full report and the stack that drove it.

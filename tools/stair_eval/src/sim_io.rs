@@ -1,30 +1,42 @@
-//! The simulator's side of the wiring: its sensor samples as the libraries' inputs, and the
-//! controller's command as the simulator's. On the robot the acquisition processes do the same
-//! conversions from the devices' wire formats.
+//! The simulator's samples as the messages the acquisition processes publish for them. On the robot
+//! the acquisition processes build the same messages from the devices' wire formats (the LMS-200's
+//! telegram, the frame grabber's buffer).
 
-use controller::CommandStatus;
+use shm_types::{CameraFrame, FRAME_HEIGHT, FRAME_WIDTH, LASER_BEAMS, LaserScan, Message};
+use stairsim::sensors::camera::Frame;
 use stairsim::sensors::laser::{NO_ECHO_MM, Scan};
 
-/// The scan's ranges in metres for the laser wall extractor (beam 0 to the right); the LMS
-/// "no echo" code becomes the scanner's maximum range, which the extractor counts as no echo.
-pub fn scan_ranges_m(scan: &Scan, max_range_m: f64, out: &mut Vec<f64>) {
-    out.clear();
-    out.extend(scan.ranges_mm.iter().map(|&mm| {
-        if mm == NO_ECHO_MM {
-            max_range_m
+/// The scan as `sensors/laser_scan`: ranges in mm, the LMS-200's no-echo code where nothing came
+/// back (beam 0 to the right, at -90 deg).
+pub fn scan_message(scan: &Scan) -> LaserScan {
+    let mut m = LaserScan::zeroed();
+    let n = scan.ranges_mm.len().min(LASER_BEAMS);
+    for (out, &mm) in m.ranges_mm.iter_mut().zip(&scan.ranges_mm[..n]) {
+        *out = if mm == NO_ECHO_MM {
+            LaserScan::NO_ECHO_MM
         } else {
-            f64::from(mm) / 1000.0
-        }
-    }));
+            mm
+        };
+    }
+    m.count = n as u16;
+    m.start_angle_rad = -std::f32::consts::FRAC_PI_2;
+    m.resolution_rad = scan.resolution_rad as f32;
+    m.max_range_mm = LaserScan::NO_ECHO_MM - 1;
+    m
 }
 
-/// The controller's command as track speed and arm set-points. A stopped command is exactly zero
-/// speed (the drives then hold the robot).
-pub fn sim_command(cmd: &controller::Command) -> stairsim::Command {
-    let stopped = cmd.status == CommandStatus::Stopped;
-    stairsim::Command {
-        left_m_s: if stopped { 0.0 } else { cmd.left_m_s },
-        right_m_s: if stopped { 0.0 } else { cmd.right_m_s },
-        arm_rad: cmd.arm_angle_deg.to_radians(),
+/// The frame into `out` as `sensors/image` carries it; `false` (nothing written) for a frame of
+/// another size than the camera's.
+pub fn fill_frame(frame: &Frame, out: &mut CameraFrame) -> bool {
+    if frame.width as usize != FRAME_WIDTH
+        || frame.height as usize != FRAME_HEIGHT
+        || frame.pixels.len() != out.pixels.len()
+    {
+        return false;
     }
+    out.width = frame.width;
+    out.height = frame.height;
+    out.frame_number = out.frame_number.wrapping_add(1);
+    out.pixels.copy_from_slice(&frame.pixels);
+    true
 }

@@ -1,22 +1,29 @@
-//! [`Stack`]: the robot's software as one [`Autonomy`] — the real perception, estimator and
-//! controller libraries, wired as the processes wire them, fed only with the simulator's sensor
-//! samples.
+//! [`Stack`]: the robot's software as one [`Autonomy`]: the perception, estimator and controller
+//! processes' own tasks (`perception::task`, `estimator::task`, `controller::task`), fed the
+//! messages their processes receive, with delay lines standing in for the shared-memory hops.
 //!
-//! Timing. Each sample reaches the software at the time the simulator delivers it (its device's
-//! own delay: the laser's telegram, the camera's frame grabber, the tilt sensor's serial word).
-//! Perception runs on it at once and its result reaches the estimator `delays.*` later (the compute
-//! time). The estimator fuses a result at its `stamp`: the sample's own time when late
-//! measurements are handled, its arrival time otherwise. Gyros are propagated as they arrive, and
-//! the controller is stepped at its own rate with whatever has arrived by then.
+//! What stands in for the rest of the process set, and why it is faithful:
+//! - Acquisition: each simulator sample becomes the message the acquisition process publishes for
+//!   it (the same fields, the sample's time as the header's acquisition time). The simulator's
+//!   devices already model the sensors' own delays (the laser's telegram, the frame grabber, the
+//!   tilt sensor's serial word).
+//! - The hops: a sensor message reaches its task at once; a perception result reaches the estimator
+//!   and the controller `delays.*` later (its compute time); estimates and commands flow at once.
+//! - The supervisor: the estimator is active from the start (it is activated once configured and
+//!   converges while the controller waits); the controller is activated at the first OK estimate,
+//!   as the supervisor's rule activates it once the estimator is healthy.
+//! - The actuator gate: the newest command is the drives' set-point until the next (zero-order
+//!   hold); a command that is not ACTIVE is zero speed.
 
 use std::cell::RefCell;
 
-use controller::{Algorithm as ControlLaw, Controller, ControllerParams, Decimator, Inputs};
-use estimator::{AttitudeFilter, FilterSettings, MotionSettings, TrackMotion};
-use perception::PerceptionParams;
-use perception::laser::{LaserOutcome, ScanGeometry, WallExtractor};
-use perception::vision::{CameraModel, StairEdgeDetector, VisionOutcome};
+use controller::Controller;
+use controller::task::ControllerTask;
+use estimator::AttitudeFilter;
+use estimator::task::EstimatorTask;
+use perception::task::PerceptionTask;
 use serde::Serialize;
+use shm_types::{ControlMode, EstimatorStatus, Header, Message, SourceId};
 use stair_config::robot::RobotModel;
 use stairsim::sensors::camera::Frame;
 use stairsim::sensors::gyro::GyroSample;
@@ -24,66 +31,10 @@ use stairsim::sensors::laser::Scan;
 use stairsim::sensors::tilt::TiltSample;
 use stairsim::{Autonomy, TrackFeedback};
 
-use crate::Algorithm;
 use crate::delay::DelayLine;
 use crate::params::{DelayParams, EvalParams, WiringParams};
-use crate::sim_io::{scan_ranges_m, sim_command};
-use crate::wiring::{self, Stamped};
-
-/// What one algorithm runs, resolved from the configuration.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Pipeline {
-    pub algorithm: Algorithm,
-    /// Frames processed per second; `None`: every frame.
-    pub vision_rate_hz: Option<f64>,
-    pub use_laser: bool,
-    /// The attitude Kalman filter (model-based algorithms); without it the controller acts on vision.
-    pub use_filter: bool,
-    pub fuse_at_measurement_time: bool,
-    pub landing_slow_down: bool,
-    /// Vision fits the body's roll on the nosings (perception.toml `fit_plane_roll`, replaced here).
-    pub fit_plane_roll: bool,
-    pub controller: ControllerParams,
-}
-
-impl Pipeline {
-    /// The pipeline of `algorithm`: its profile in `eval` applied to `base` (config/controller.toml).
-    pub fn new(algorithm: Algorithm, eval: &EvalParams, base: &ControllerParams) -> Self {
-        // At the camera's own 30 Hz every frame is taken without a decimator: frames land on the
-        // 1 ms physics grid up to a millisecond early, and a fixed 30 Hz grid would drop them.
-        let decimated = |hz: f64| (hz < 29.999).then_some(hz);
-        match algorithm {
-            Algorithm::Baseline => Self {
-                algorithm,
-                vision_rate_hz: Some(base.baseline.rate_hz),
-                use_laser: false,
-                use_filter: false,
-                fuse_at_measurement_time: false,
-                landing_slow_down: false,
-                // The previous algorithm's vision, as published.
-                fit_plane_roll: false,
-                controller: base.clone(),
-            },
-            Algorithm::Paper | Algorithm::Beyond => {
-                let p = if algorithm == Algorithm::Paper {
-                    &eval.paper
-                } else {
-                    &eval.beyond
-                };
-                Self {
-                    algorithm,
-                    vision_rate_hz: decimated(p.vision_rate_hz),
-                    use_laser: p.use_laser,
-                    use_filter: true,
-                    fuse_at_measurement_time: p.fuse_at_measurement_time,
-                    landing_slow_down: p.landing_slow_down,
-                    fit_plane_roll: p.fit_plane_roll,
-                    controller: p.controller.apply(base),
-                }
-            }
-        }
-    }
-}
+use crate::run::Profile;
+use crate::sim_io;
 
 /// Counts of what went through the pipeline in one climb.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
@@ -98,52 +49,39 @@ pub struct PipelineStats {
     pub headings_fused_late: u64,
     pub tilts_fused: u64,
     pub tilts_refused: u64,
-    /// Tilt readings with the tracks' acceleration taken out (estimator.toml `[motion]`).
-    pub tilts_compensated: u64,
-    /// Held back while the estimator waited for a still start.
-    pub held_for_rest: u64,
+    /// Samples a task refused (malformed, faulty), over all tasks.
+    pub samples_refused: u64,
     /// Inputs the controller refused (attitude, centre, wall ahead), over all steps.
     pub controller_rejections: u64,
+    /// Track commands the controller published.
+    pub commands: u64,
 }
 
-/// A perception result or a tilt reading on its way to the estimator.
-#[derive(Debug, Clone)]
-enum Observation {
-    Tilt(TiltSample),
-    Laser { measured_s: f64, outcome: LaserOutcome },
-    Vision { measured_s: f64, outcome: VisionOutcome },
+/// A message on its way from one task to the next.
+#[derive(Debug, Clone, Copy)]
+enum Hop {
+    Tilt(shm_types::TiltSample, Header),
+    Walls(shm_types::LaserWalls, Header),
+    Edges(shm_types::VisionEdges, Header),
 }
 
 /// The robot's software in the simulator's fast mode.
 #[derive(Debug)]
 pub struct Stack {
-    pipeline: Pipeline,
     wiring: WiringParams,
     delays: DelayParams,
-    laser: WallExtractor,
-    laser_geometry: ScanGeometry,
-    ranges: Vec<f64>,
-    vision: StairEdgeDetector,
-    frame_gate: Option<RefCell<Decimator>>,
-    filter: Option<AttitudeFilter>,
-    /// The tracks' acceleration from the drive reports, taken out of the tilt readings.
-    motion: TrackMotion,
-    gyro_rad_s: [f64; 3],
-    controller: Controller,
-    tilt_sigma_rad: f64,
-    pending: DelayLine<Observation>,
-    first_gyro_s: Option<f64>,
-    gyro_z_rad_s: f64,
-    /// Baseline inputs: the latest tilt pitch and vision heading.
-    tilt_pitch: Option<Stamped<f64>>,
-    vision_heading: Option<Stamped<f64>>,
-    /// ln(d_L/d_R) of the latest laser scan and of the latest frame (`None` when that scan or frame
-    /// did not see both walls).
-    laser_centre: Option<Stamped<f64>>,
-    vision_centre: Option<Stamped<f64>>,
-    wall_ahead: Option<Stamped<f64>>,
+    /// In a cell: the simulator asks whether a frame is wanted (the vision rate's decision) before
+    /// it renders one, through `&self`.
+    perception: RefCell<PerceptionTask>,
+    estimator: EstimatorTask,
+    controller: ControllerTask,
+    /// The camera message is 300 KB: one, reused.
+    frame: Box<shm_types::CameraFrame>,
+    pending: DelayLine<Hop>,
+    seq: u64,
+    /// The newest track command: the drives' set-point.
+    tracks: shm_types::TrackCommand,
     stats: PipelineStats,
-    last_command: Option<controller::Command>,
     log: Option<Vec<LogEntry>>,
 }
 
@@ -164,68 +102,45 @@ pub enum LogEntry {
         heading_rad: f64,
         ln_ratio: Option<f64>,
     },
-    /// A controller step: the attitude it acted on and what it commanded.
+    /// A controller step: the estimate it acted on and what it commanded.
     Step {
         t: f64,
         heading_rad: Option<f64>,
         yaw_rate_rad_s: Option<f64>,
-        reference_rad: f64,
-        yaw_rate_cmd_rad_s: f64,
-        forward_m_s: f64,
+        left_m_s: f64,
+        right_m_s: f64,
     },
 }
 
+fn ns(s: f64) -> u64 {
+    (s.max(0.0) * 1e9).round() as u64
+}
+
+/// ln of a published centre ratio, when it is one.
+fn ln_ratio(ratio: f64) -> Option<f64> {
+    (ratio.is_finite() && ratio > 0.0).then(|| ratio.ln())
+}
+
 impl Stack {
-    /// The stack for `pipeline` on `robot`, the estimator told `tilt_sigma_rad` for each
-    /// inclinometer reading (estimator.toml `process.tilt_sigma_deg`, as the estimator process) and
-    /// taking the tracks' acceleration out of it as `motion` says; fails only if the controller's
-    /// design fails.
+    /// The stack for `profile` on `robot`; fails only if the controller's design fails.
     pub fn new(
-        pipeline: Pipeline,
+        profile: &Profile,
         robot: &RobotModel,
-        perception: &PerceptionParams,
-        filter: &FilterSettings,
-        tilt_sigma_rad: f64,
-        motion: MotionSettings,
         eval: &EvalParams,
     ) -> Result<Self, controller::DesignError> {
-        let law = if pipeline.use_filter {
-            ControlLaw::ModelBased
-        } else {
-            ControlLaw::Baseline
-        };
-        let controller = Controller::with_algorithm(robot, &pipeline.controller, law)?;
-        let laser_geometry = ScanGeometry::from_robot(&robot.sensors.laser);
+        let mut estimator = EstimatorTask::new(&profile.estimator, robot, None, 0);
+        estimator.set_active(true);
         Ok(Self {
-            laser: WallExtractor::new(perception.laser.clone(), laser_geometry),
-            laser_geometry,
-            ranges: Vec::with_capacity(robot.sensors.laser.beams as usize),
-            vision: StairEdgeDetector::new(
-                CameraModel::from_robot(&robot.sensors.camera),
-                perception::vision::VisionParams {
-                    fit_plane_roll: pipeline.fit_plane_roll,
-                    ..perception.vision.clone()
-                },
-            ),
-            frame_gate: pipeline.vision_rate_hz.map(|hz| RefCell::new(Decimator::new(hz))),
-            filter: pipeline.use_filter.then(|| AttitudeFilter::new(*filter)),
-            motion: TrackMotion::new(motion),
-            gyro_rad_s: [0.0; 3],
-            controller,
-            tilt_sigma_rad,
+            perception: RefCell::new(PerceptionTask::new(robot, &profile.perception)),
+            estimator,
+            controller: ControllerTask::new(robot, &profile.controller)?,
+            frame: Box::new(shm_types::CameraFrame::zeroed()),
             wiring: eval.wiring.clone(),
             delays: eval.delays.clone(),
-            pipeline,
             pending: DelayLine::default(),
-            first_gyro_s: None,
-            gyro_z_rad_s: 0.0,
-            tilt_pitch: None,
-            vision_heading: None,
-            laser_centre: None,
-            vision_centre: None,
-            wall_ahead: None,
+            seq: 0,
+            tracks: shm_types::TrackCommand::zeroed(),
             stats: PipelineStats::default(),
-            last_command: None,
             log: None,
         })
     }
@@ -245,266 +160,209 @@ impl Stack {
         }
     }
 
-    pub fn pipeline(&self) -> &Pipeline {
-        &self.pipeline
-    }
-
     pub fn stats(&self) -> PipelineStats {
         let mut s = self.stats;
-        s.controller_rejections = self.controller.rejections().total();
-        if let Some(f) = &self.filter {
-            let c = f.counters();
-            s.headings_fused = c.laser_heading.accepted + c.vision_heading.accepted;
-            s.headings_refused = c.laser_heading.rejected.total() + c.vision_heading.rejected.total();
-            s.headings_fused_late = c.laser_heading.fused_late + c.vision_heading.fused_late;
-            s.tilts_fused = c.tilt.accepted;
-            s.tilts_refused = c.tilt.rejected.total();
-        }
+        s.controller_rejections = self.controller.controller().rejections().total();
+        let c = self.estimator.filter().counters();
+        s.headings_fused = c.laser_heading.accepted + c.vision_heading.accepted;
+        s.headings_refused = c.laser_heading.rejected.total() + c.vision_heading.rejected.total();
+        s.headings_fused_late = c.laser_heading.fused_late + c.vision_heading.fused_late;
+        s.tilts_fused = c.tilt.accepted;
+        s.tilts_refused = c.tilt.rejected.total();
         s
     }
 
     pub fn controller(&self) -> &Controller {
-        &self.controller
+        self.controller.controller()
     }
 
     pub fn filter(&self) -> Option<&AttitudeFilter> {
-        self.filter.as_ref()
+        Some(self.estimator.filter())
     }
 
-    /// The last command the controller gave.
-    pub fn last_command(&self) -> Option<&controller::Command> {
-        self.last_command.as_ref()
+    /// The newest track command.
+    pub fn last_command(&self) -> &shm_types::TrackCommand {
+        &self.tracks
     }
 
-    /// The time an observation taken at `measured_s` and arriving at `now_s` is fused at.
-    fn stamp(&self, measured_s: f64, now_s: f64) -> f64 {
-        if self.pipeline.fuse_at_measurement_time {
-            measured_s
-        } else {
-            now_s
+    /// A header for a sample acquired at `acquired_s` and published at `published_s`.
+    fn header(&mut self, acquired_s: f64, published_s: f64) -> Header {
+        self.seq += 1;
+        Header {
+            seq: self.seq,
+            acquired_ns: ns(acquired_s),
+            published_ns: ns(published_s),
+            origin_ns: ns(acquired_s),
+            source: SourceId::default(),
+            flags: 0,
         }
     }
 
-    /// Whether the estimator may take absolute measurements yet (a still start first).
-    fn rested(&self, now_s: f64) -> bool {
-        self.first_gyro_s
-            .is_some_and(|t0| now_s - t0 >= self.wiring.rest_before_fusing_s)
-    }
-
-    /// Hand every result that is ready by `now_s` to the estimator and the controller's inputs.
+    /// Hand every message due by `now_s` to the tasks that subscribe to it.
     fn release(&mut self, now_s: f64) {
-        while let Some(obs) = self.pending.pop_due(now_s) {
-            match obs {
-                Observation::Tilt(s) => self.take_tilt(&s, now_s),
-                Observation::Laser { measured_s, outcome } => {
-                    if let Ok(walls) = outcome {
-                        self.take_laser(&walls, measured_s, now_s);
-                    }
+        while let Some(hop) = self.pending.pop_due(now_s) {
+            let refused = match hop {
+                Hop::Tilt(s, h) => self.estimator.on_tilt(&s, &h).err(),
+                Hop::Walls(w, h) => {
+                    self.controller.on_laser(&w, &h);
+                    self.estimator.on_laser(&w, &h).err()
                 }
-                Observation::Vision { measured_s, outcome } => {
-                    if let Ok(edges) = outcome {
-                        self.take_vision(&edges, measured_s, now_s);
-                    }
+                Hop::Edges(e, h) => {
+                    self.controller.on_vision(&e, &h);
+                    self.estimator.on_vision(&e, &h).err()
                 }
-            }
+            };
+            self.stats.samples_refused += u64::from(refused.is_some());
         }
     }
 
-    fn take_tilt(&mut self, s: &TiltSample, now_s: f64) {
-        if s.out_of_range {
-            // As the estimator process: the TCM2's E002 is a saturated inclinometer.
-            if let Some(f) = &mut self.filter
-                && self.first_gyro_s.is_some()
-            {
-                f.refuse_tilt(estimator::Rejection::Saturated);
-            }
+    /// An estimate reaches the controller: activated at the first OK one, and a step if due.
+    fn on_estimate(&mut self, a: &shm_types::AttitudeEstimate, header: &Header, now_s: f64) {
+        if a.status == EstimatorStatus::OK {
+            self.controller.set_active(true);
+        }
+        if !self.controller.on_attitude(a, header) {
             return;
         }
-        let stamp = self.stamp(s.measured_s, now_s);
-        self.tilt_pitch = Some(Stamped::new(stamp, s.pitch_rad));
-        let rested = self.rested(now_s);
-        if let Some(f) = &mut self.filter {
-            if !rested {
-                self.stats.held_for_rest += 1;
-                return;
-            }
-            let (m, compensated) = wiring::compensated_tilt_measurement(
-                &self.motion,
-                s.pitch_rad,
-                s.roll_rad,
-                self.tilt_sigma_rad,
-                s.measured_s,
-                stamp,
-            );
-            self.stats.tilts_compensated += u64::from(compensated);
-            let _ = f.update_tilt(&m);
-        }
-    }
-
-    fn take_laser(&mut self, walls: &perception::laser::LaserWalls, measured_s: f64, now_s: f64) {
-        self.record(LogEntry::Laser {
-            t: now_s,
-            measured_s,
-            heading_rad: walls.heading_rad,
-            ln_ratio: wiring::laser_centre(walls),
-        });
-        let stamp = self.stamp(measured_s, now_s);
-        let rested = self.rested(now_s);
-        let Some(f) = &mut self.filter else { return };
-        if !rested {
-            self.stats.held_for_rest += 1;
+        let Some(p) = self.controller.step_if_due(ns(now_s)) else {
             return;
-        }
-        let _ = f.update_heading(&wiring::laser_heading(walls, stamp));
-        self.laser_centre = wiring::laser_centre(walls).map(|c| Stamped::new(stamp, c));
-        // As the controller process: the latest scan's wall ahead, if it has one. (The sequencer
-        // uses it only on the flight; there, with the scan plane parallel to the flight, the across
-        // segment is the wall at the top of the landing.)
-        if self.pipeline.landing_slow_down {
-            self.wall_ahead = walls.wall_ahead_m().map(|d| Stamped::new(stamp, d));
-        }
-    }
-
-    fn take_vision(&mut self, edges: &perception::vision::StairEdges, measured_s: f64, now_s: f64) {
-        self.record(LogEntry::Vision {
+        };
+        self.stats.commands += 1;
+        self.tracks = p.command;
+        self.record(LogEntry::Step {
             t: now_s,
-            measured_s,
-            heading_rad: edges.heading_rad,
-            ln_ratio: wiring::vision_centre(edges),
+            heading_rad: Some(a.heading_rad),
+            yaw_rate_rad_s: Some(a.rates_rad_s[2]),
+            left_m_s: p.command.left_m_s,
+            right_m_s: p.command.right_m_s,
         });
-        let stamp = self.stamp(measured_s, now_s);
-        let rested = self.rested(now_s);
-        match &mut self.filter {
-            None => {
-                // The previous algorithm: vision is the heading (and the centre), unfiltered.
-                self.vision_heading = Some(Stamped::new(measured_s, edges.heading_rad));
-                self.vision_centre = wiring::vision_centre(edges).map(|c| Stamped::new(measured_s, c));
-            }
-            Some(f) => {
-                if !rested {
-                    self.stats.held_for_rest += 1;
-                    return;
-                }
-                let _ = f.update_heading(&wiring::vision_heading(edges, stamp));
-                self.vision_centre = wiring::vision_centre(edges).map(|c| Stamped::new(stamp, c));
-            }
-        }
-    }
-
-    /// The controller's inputs at `now_s`.
-    fn inputs(&self, now_s: f64) -> Inputs {
-        let attitude = match &self.filter {
-            Some(f) => f
-                .estimate()
-                .and_then(|e| wiring::controller_attitude(&e, self.gyro_z_rad_s, now_s)),
-            None => match (self.vision_heading, self.tilt_pitch) {
-                (Some(h), Some(p)) => Some(controller::Attitude {
-                    pitch_rad: p.value,
-                    heading_rad: h.value,
-                    yaw_rate_rad_s: self.gyro_z_rad_s,
-                    age_s: h.age(now_s),
-                }),
-                _ => None,
-            },
-        };
-        let centre = match self.filter {
-            Some(_) => wiring::model_based_centre(self.laser_centre, self.vision_centre),
-            None => self.vision_centre,
-        };
-        Inputs {
-            time_s: now_s,
-            attitude,
-            centre: centre.map(|c| wiring::centre_observation(&c, now_s)),
-            wall_ahead: self.wall_ahead.map(|w| wiring::wall_ahead(&w, now_s)),
-        }
     }
 }
 
 impl Autonomy for Stack {
+    /// Commands follow estimates (the controller steps on them); the drives are asked at every
+    /// physics step and hold the newest.
     fn command_period_s(&self) -> Option<f64> {
-        Some(self.controller.period_s())
+        None
     }
 
     fn track_feedback_period_s(&self) -> Option<f64> {
-        // Only the filter uses them (the baseline has none).
-        self.filter
-            .is_some()
-            .then_some(self.wiring.motor_feedback_period_s)
+        Some(self.wiring.motor_feedback_period_s)
     }
 
     fn on_tracks(&mut self, t: f64, s: &TrackFeedback) {
-        let estimate = self.filter.as_ref().and_then(AttitudeFilter::estimate);
-        let _ = wiring::push_track_feedback(
-            &mut self.motion,
-            s.measured_s,
-            s.left_m_s,
-            s.right_m_s,
-            self.gyro_rad_s,
-            estimate.as_ref(),
-        );
         self.release(t);
+        let mut fb = shm_types::MotorFeedback::zeroed();
+        (fb.left_m_s, fb.right_m_s) = (s.left_m_s, s.right_m_s);
+        (fb.commanded_left_m_s, fb.commanded_right_m_s) = (self.tracks.left_m_s, self.tracks.right_m_s);
+        let h = self.header(s.measured_s, t);
+        let refused = self.estimator.on_motor_feedback(&fb, &h).is_err();
+        self.stats.samples_refused += u64::from(refused);
     }
 
     fn on_gyro(&mut self, t: f64, s: &GyroSample) {
-        self.first_gyro_s.get_or_insert(s.measured_s);
-        self.gyro_z_rad_s = s.rate_rad_s[2];
-        self.gyro_rad_s = s.rate_rad_s;
-        if let Some(f) = &mut self.filter {
-            let _ = f.propagate(s.measured_s, s.rate_rad_s);
-        }
         self.release(t);
+        let mut g = shm_types::GyroSample::zeroed();
+        g.rates_rad_s = s.rate_rad_s;
+        for (axis, &saturated) in s.saturated.iter().enumerate() {
+            if saturated {
+                g.flags |= shm_types::GyroSample::SATURATED_X << axis;
+            }
+        }
+        let h = self.header(s.measured_s, t);
+        match self.estimator.on_gyro(&g, &h) {
+            Ok(Some(out)) => {
+                if let Some(a) = out.attitude {
+                    // The estimate derives from the gyro sample: its header's times are the gyro's.
+                    self.on_estimate(&a, &h, t);
+                }
+            }
+            Ok(None) => {}
+            Err(_) => self.stats.samples_refused += 1,
+        }
     }
 
     fn on_tilt(&mut self, t: f64, s: &TiltSample) {
-        self.pending.push(t + self.delays.tilt_s, Observation::Tilt(*s));
+        let mut m = shm_types::TiltSample::zeroed();
+        (m.pitch_rad, m.roll_rad) = (s.pitch_rad, s.roll_rad);
+        // The TCM2's E002: the angles pinned at the range.
+        (m.valid, m.error_code) = if s.out_of_range { (0, 2) } else { (1, 0) };
+        let h = self.header(s.measured_s, t + self.delays.tilt_s);
+        self.pending.push(t + self.delays.tilt_s, Hop::Tilt(m, h));
         self.release(t);
     }
 
     fn on_scan(&mut self, t: f64, scan: &Scan) {
-        if !self.pipeline.use_laser {
-            return;
-        }
-        self.stats.scans += 1;
-        scan_ranges_m(scan, self.laser_geometry.max_range_m, &mut self.ranges);
-        let outcome = self.laser.observe_seq(&self.ranges, self.stats.scans);
-        self.stats.laser_observations += u64::from(outcome.is_ok());
-        let obs = Observation::Laser {
-            measured_s: scan.measured_s,
-            outcome,
+        let msg = sim_io::scan_message(scan);
+        // The scan's sequence number seeds the extractor's sampling (the process: the header's).
+        let seq = self.stats.scans + 1;
+        let o = match self.perception.get_mut().on_scan(&msg, seq) {
+            Ok(Some(o)) => {
+                self.stats.scans = seq;
+                o
+            }
+            Ok(None) => return,
+            Err(_) => {
+                self.stats.samples_refused += 1;
+                return;
+            }
         };
-        self.pending.push(t + self.delays.laser_s, obs);
+        let walls = o.message;
+        self.stats.laser_observations += u64::from(o.nothing_seen.is_none());
+        let arrives = t + self.delays.laser_s;
+        if o.nothing_seen.is_none() {
+            self.record(LogEntry::Laser {
+                t: arrives,
+                measured_s: scan.measured_s,
+                heading_rad: walls.heading_rad,
+                ln_ratio: ln_ratio(walls.d_left_m / walls.d_right_m)
+                    .filter(|_| walls.status == shm_types::ObservationStatus::OK),
+            });
+        }
+        // Taken at the scan's time, published when its result is ready: the estimator fuses it at
+        // either (estimator.toml `process.fuse_headings_at`).
+        let h = self.header(scan.measured_s, arrives);
+        self.pending.push(arrives, Hop::Walls(walls, h));
         self.release(t);
     }
 
     fn wants_frame(&self, t: f64) -> bool {
-        self.frame_gate.as_ref().is_none_or(|g| g.borrow_mut().due(t))
+        self.perception.borrow_mut().frame_due(ns(t))
     }
 
     fn on_frame(&mut self, t: f64, frame: &Frame) {
         self.stats.frames += 1;
-        let outcome = self.vision.observe(&frame.pixels);
-        self.stats.vision_observations += u64::from(outcome.is_ok());
-        let obs = Observation::Vision {
-            measured_s: frame.captured_s,
-            outcome,
-        };
-        self.pending.push(t + self.delays.vision_s, obs);
+        if !sim_io::fill_frame(frame, &mut self.frame) {
+            self.stats.samples_refused += 1;
+            return;
+        }
+        // Found due by `wants_frame` before the simulator rendered it.
+        let o = self.perception.get_mut().observe_frame(&self.frame);
+        self.stats.vision_observations += u64::from(o.nothing_seen.is_none());
+        let edges = o.message;
+        let arrives = t + self.delays.vision_s;
+        if o.nothing_seen.is_none() {
+            self.record(LogEntry::Vision {
+                t: arrives,
+                measured_s: frame.captured_s,
+                heading_rad: edges.heading_rad,
+                ln_ratio: ln_ratio(edges.d_ratio)
+                    .filter(|_| edges.status == shm_types::ObservationStatus::OK),
+            });
+        }
+        let h = self.header(frame.captured_s, arrives);
+        self.pending.push(arrives, Hop::Edges(edges, h));
         self.release(t);
     }
 
     fn command(&mut self, t: f64) -> stairsim::Command {
         self.release(t);
-        let inputs = self.inputs(t);
-        let cmd = self.controller.step(&inputs);
-        self.record(LogEntry::Step {
-            t,
-            heading_rad: inputs.attitude.map(|a| a.heading_rad),
-            yaw_rate_rad_s: inputs.attitude.map(|a| a.yaw_rate_rad_s),
-            reference_rad: cmd.heading_reference_rad,
-            yaw_rate_cmd_rad_s: cmd.yaw_rate_cmd_rad_s,
-            forward_m_s: cmd.forward_speed_m_s,
-        });
-        self.last_command = Some(cmd);
-        sim_command(&cmd)
+        let c = &self.tracks;
+        let moving = c.mode == ControlMode::ACTIVE;
+        stairsim::Command {
+            left_m_s: if moving { c.left_m_s } else { 0.0 },
+            right_m_s: if moving { c.right_m_s } else { 0.0 },
+            arm_rad: c.arm_angle_rad,
+        }
     }
 }

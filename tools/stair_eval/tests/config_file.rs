@@ -11,16 +11,29 @@ fn dir() -> ConfigDir {
 
 #[test]
 fn the_shipped_file_loads_and_every_algorithm_builds() {
-    let p: EvalParams = dir().load(EvalParams::FILE).unwrap();
-    assert!(p.beyond.fuse_at_measurement_time && !p.paper.fuse_at_measurement_time);
+    let _: EvalParams = dir().load(EvalParams::FILE).unwrap();
     let s = Setup::load(&dir()).unwrap();
     for a in Algorithm::ALL {
         s.stack(a).unwrap();
     }
-    let base = s.pipeline(Algorithm::Baseline);
-    assert_eq!(base.vision_rate_hz, Some(s.controller.baseline.rate_hz));
-    assert!(!base.use_laser && !base.use_filter);
-    assert_eq!(s.pipeline(Algorithm::Beyond).vision_rate_hz, None, "every frame");
+    use estimator::params::FuseAt;
+    let (paper, base, beyond) = (
+        s.profile(Algorithm::Paper),
+        s.profile(Algorithm::Baseline),
+        s.profile(Algorithm::Beyond),
+    );
+    assert_eq!(
+        base.perception.process.vision_rate_hz,
+        base.controller.baseline.rate_hz
+    );
+    assert!(!base.perception.process.laser && paper.perception.process.laser);
+    assert_eq!(base.controller.algorithm, controller::Algorithm::Baseline);
+    assert_eq!(paper.controller.algorithm, controller::Algorithm::ModelBased);
+    assert_eq!(paper.estimator.process.fuse_headings_at, FuseAt::Arrival);
+    assert_eq!(beyond.estimator.process.fuse_headings_at, FuseAt::Measurement);
+    assert!(!paper.controller.sequencer.landing_slow_down && beyond.controller.sequencer.landing_slow_down);
+    assert_eq!(beyond.perception.process.vision_rate_hz, 30.0, "every frame");
+    assert!(beyond.controller.speeds.climb_m_s > paper.controller.speeds.climb_m_s);
 }
 
 #[test]
@@ -33,22 +46,32 @@ fn unknown_keys_bad_ranges_and_bad_overrides_are_refused_with_their_key() {
     let bad = text.replace("vision_s = ", "vision_s = -");
     let err = stair_config::parse::<EvalParams>(file, &bad).unwrap_err();
     assert!(err.to_string().contains("delays.vision_s"), "{err}");
-    // An override that makes the controller's configuration inconsistent is refused by Setup.
-    let d = dir();
-    let mut eval: EvalParams = d.load(EvalParams::FILE).unwrap();
-    eval.beyond.controller.landing_m_s = Some(1.9);
-    let err = Setup::from_parts(
-        d.load("robot.toml").unwrap(),
-        d.load("scenarios/paper_staircase.toml").unwrap(),
-        d.load(perception::PerceptionParams::FILE).unwrap(),
-        &d.load("estimator.toml").unwrap(),
-        d.load(controller::CONFIG_FILE).unwrap(),
-        eval,
+    // A profile whose overlay makes the controller's configuration inconsistent is refused, with
+    // the overlay's file and key.
+    let tmp = std::env::temp_dir().join(format!("stair-eval-profile-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    copy_dir(dir().root(), &tmp);
+    std::fs::write(
+        tmp.join("profiles/beyond/controller.toml"),
+        "extends = \"../../controller.toml\"\n[speeds]\nlanding_m_s = 1.9\n",
     )
-    .unwrap_err()
-    .to_string();
+    .unwrap();
+    let err = Setup::load(&ConfigDir::at(&tmp)).unwrap_err().to_string();
     assert!(
-        err.contains("beyond.controller") && err.contains("landing_m_s"),
+        err.contains("profiles/beyond/controller.toml") && err.contains("landing_m_s"),
         "{err}"
     );
+    std::fs::remove_dir_all(&tmp).unwrap();
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        let (src, dst) = (e.path(), to.join(e.file_name()));
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&src, &dst);
+        } else {
+            std::fs::copy(&src, &dst).unwrap();
+        }
+    }
 }

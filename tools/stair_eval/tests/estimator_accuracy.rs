@@ -79,11 +79,14 @@ fn paper_climbs_hold_the_heading_within_half_a_degree_and_keep_the_biases() {
 /// at its own time, no innovation-adapted noise, the old gate and accelerometer norm limit.
 fn before_issue_14(s: &Setup) -> Setup {
     let mut b = s.clone();
-    b.motion.enabled = false;
-    b.motion.delay_by_lag = false;
-    b.filter.tilt_inflate_above_chi2 = None;
-    b.filter.tilt_gate_chi2 = 13.8;
-    b.filter.max_accel_norm_error = 0.1;
+    for p in &mut b.profiles {
+        let e = &mut p.estimator;
+        e.motion.subtract_track_acceleration = false;
+        e.motion.delay_by_lag = false;
+        e.tilt.inflate_above_chi2 = 0.0;
+        e.tilt.gate_chi2 = 13.8;
+        e.tilt.max_accel_norm_error = 0.1;
+    }
     b
 }
 
@@ -116,10 +119,12 @@ fn on_the_same_climbs_the_pitch_improves_and_the_heading_does_not_suffer() {
 #[test]
 fn without_a_still_start_the_heading_updates_make_the_z_bias_converge() {
     let mut s = setup();
-    s.eval.wiring.rest_before_fusing_s = 0.0;
-    // And the filter itself never finds a still window (any spread counts as motion), so it starts
-    // at the first tilt and heading with zero bias instead of waiting for rest_min_s.
-    s.filter.rest_max_spread = 0.0;
+    // The filter never finds a still window (any spread counts as motion), so it starts at the
+    // first tilt and heading with zero bias instead of waiting for rest_min_s.
+    s.profile_mut(Algorithm::Paper)
+        .estimator
+        .init
+        .rest_max_spread_deg_s = 0.0;
     let bound = 0.2 * power_on_sigma(&s);
     let mut checked = 0;
     // Climbs whose power-on z bias is large enough for convergence to be visible.

@@ -6,7 +6,8 @@
 //! Vision fits the body's roll relative to the nosings with each frame's heading
 //! (`perception::vision::plane`, the shipped perception.toml); the paper's zero roll is measured
 //! beside it on the same seeds, where the rocking's roll reads as heading. Both in the paper
-//! algorithm's climbs (eval.toml `[paper]`, its `fit_plane_roll` switched here).
+//! algorithm's climbs (its profile, `config/profiles/paper/perception.toml`, with `fit_plane_roll`
+//! switched here).
 
 use stair_eval::{Algorithm, Setup};
 use stairsim::Outcome;
@@ -14,7 +15,7 @@ use stairsim::Outcome;
 fn setup(fit_plane_roll: bool) -> Setup {
     let dir = stair_config::ConfigDir::at(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config"));
     let mut s = Setup::load(&dir).expect("the shipped configuration loads");
-    s.eval.paper.fit_plane_roll = fit_plane_roll;
+    s.profile_mut(Algorithm::Paper).perception.vision.fit_plane_roll = fit_plane_roll;
     s
 }
 

@@ -92,7 +92,14 @@ fn laser_heading_and_wall_ratio_on_simulated_scans() {
     let (mut sq, mut ratio_err, mut ranges) = (0.0, Vec::new(), Vec::new());
     for (seq, (pose, theta)) in poses.iter().enumerate() {
         let scan = laser.scan(0.0, &f.stairs, pose);
-        stair_eval::sim_io::scan_ranges_m(&scan, geometry.max_range_m, &mut ranges);
+        // As perception receives it: millimetres, no echo at the LMS-200's 8.191 m code.
+        let msg = stair_eval::sim_io::scan_message(&scan);
+        ranges.clear();
+        ranges.extend(
+            msg.ranges_mm[..usize::from(msg.count)]
+                .iter()
+                .map(|&mm| f64::from(mm) / 1000.0),
+        );
         let o = walls
             .observe_seq(&ranges, seq as u64)
             .unwrap_or_else(|e| panic!("pose {pose:?}: {e}"));

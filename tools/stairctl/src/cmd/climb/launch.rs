@@ -2,8 +2,8 @@
 //! the supervisor (which starts the set), in a namespace and with a configuration of the run's own.
 //!
 //! The run's configuration is a copy of the configuration directory in the run directory, with the
-//! chosen algorithm written into it: the run records exactly what it ran with, and a rerun with
-//! `STAIR_CONFIG_DIR=RUN/config` repeats it.
+//! chosen algorithm's profile written into it: the run records exactly what it ran with, and a rerun
+//! with `STAIR_CONFIG_DIR=RUN/config` repeats it.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -14,27 +14,34 @@ use stair_config::ConfigDir;
 use stair_config::ipc::PREFIX_ENV;
 use stair_runtime::clock;
 
-/// The controller algorithm a climb runs (controller.toml `algorithm`).
+/// The algorithm a climb runs: one of the profiles of `config/profiles/`, the same ones
+/// `stairctl eval` scores.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ClimbAlgorithm {
-    /// The paper's model-based heading controller with centering (section 6).
+    /// The paper's new algorithm as published (sections 3 to 6).
     Paper,
     /// The paper's previous algorithm (its reference [3]), the baseline of Table 1.
     Baseline,
+    /// What this implementation adds: every frame, headings at their own time, the landing
+    /// slow-down, the roll fitted on the nosings, a faster climb.
+    Beyond,
 }
 
 impl ClimbAlgorithm {
-    fn config_value(self) -> &'static str {
+    /// The profile's name (its directory under `config/profiles/`).
+    pub fn profile(self) -> &'static str {
         match self {
-            Self::Paper => "model_based",
+            Self::Paper => "paper",
             Self::Baseline => "baseline",
+            Self::Beyond => "beyond",
         }
     }
 }
 
-/// Copy the configuration directory (its TOML files and `scenarios/`) into `run_dir/config`, with
-/// controller.toml's `algorithm` set to `algorithm`.
+/// Copy the configuration directory (its TOML files, `scenarios/` and `profiles/`) into
+/// `run_dir/config`, with `algorithm`'s profile written over the files it overlays (each merged
+/// with the base file it extends, so the run's configuration is flat and says what ran).
 pub fn stage_config(
     source: &ConfigDir,
     run_dir: &Path,
@@ -43,15 +50,31 @@ pub fn stage_config(
     let target = run_dir.join("config");
     copy_toml_tree(source.root(), &target)?;
     let staged = ConfigDir::at(target);
-    patch_staged_key(
-        &staged,
-        "controller.toml",
-        None,
-        "algorithm",
-        algorithm.config_value(),
-    )?;
-    // The copy must load as the original does (the algorithm value is checked by the controller's
-    // own loader when it starts; the supervisor's set is checked here, before anything runs).
+    let profile = algorithm.profile();
+    let overlays = source
+        .root()
+        .join(stair_config::locate::PROFILES_DIR)
+        .join(profile);
+    let entries = std::fs::read_dir(&overlays)
+        .with_context(|| format!("profile {profile}: reading {}", overlays.display()))?;
+    for entry in entries {
+        let path = entry?.path();
+        let Some(name) = path
+            .file_name()
+            .filter(|_| path.extension().is_some_and(|e| e == "toml"))
+        else {
+            continue;
+        };
+        let merged = stair_config::resolved_text(&path)?;
+        let header = format!(
+            "# stairctl climb --algorithm {profile}: {} merged over its base (config/profiles/{profile}/)\n",
+            name.to_string_lossy()
+        );
+        let out = staged.root().join(name);
+        std::fs::write(&out, header + &merged).with_context(|| format!("writing {}", out.display()))?;
+    }
+    // The copy must load as the original does (each process checks its own files when it starts;
+    // the supervisor's set is checked here, before anything runs).
     staged.load::<stair_config::processes::ProcessSet>("processes.toml")?;
     Ok(staged)
 }

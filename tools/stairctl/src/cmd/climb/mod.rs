@@ -1,4 +1,4 @@
-//! `stairctl climb --sim [--seed S] [--algorithm paper|baseline] [--chaos PLAN] [--json] [--out DIR]`:
+//! `stairctl climb --sim [--seed S] [--algorithm paper|baseline|beyond] [--chaos PLAN] [--json] [--out DIR]`:
 //! the main job. Starts the simulator and the process set in a namespace of the run's own, shows
 //! the climb's progress, and when the simulator ends (top reached and stopped, a failure, or its
 //! time limit) stops the set and writes the run's artifacts to DIR:
