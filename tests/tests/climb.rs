@@ -394,23 +394,37 @@ fn truth_at(path: &Path, t_s: f64) -> f64 {
         .expect("a row at or after the instant")
 }
 
-/// `--real-time-factor`: the world and the whole set slowed ten times climb as in real time. Every
+/// `--real-time-factor`: the world and the whole set slowed four times climb as in real time. Every
 /// deadline, timer, rate, baud-paced line and CAN timeout is world time, so the Table 1 metrics and
 /// the control period (in world time) agree; only the machine's own costs, the latencies, do not
-/// scale. The bounds are the run noise: a realtime climb is not bit-repeatable (its timing is the
-/// machine's), and three real-time climbs of seed 1 in a row measured V_eff 50.86, 50.99 and
-/// 54.46 cm/s (ascent 8.05, 8.03, 7.52 s), theta_RMS 0.78-0.87 deg, RMS ln(dL/dR) 0.050-0.058. A
-/// clock that slowed only part of the run (a timer, the physics, a baud-paced line) is off by far
-/// more: most such climbs do not complete at all.
+/// scale. The flight is the paper's staircase cut to four risers (`short_flight.toml`), so the
+/// slowed climb takes under a minute; the emulated guest of `tests/vm` climbs it ten times slowed.
+/// The bounds are the run noise: a realtime climb is not bit-repeatable (its timing is the
+/// machine's); see SLOWED_CLIMB_NOISE. A clock that slowed only part of the run (a timer, the
+/// physics, a baud-paced line) is off by far more: most such climbs do not complete at all.
 #[test]
-fn a_climb_slowed_ten_times_scores_as_one_in_real_time() {
-    let real = climb("rtf1", 1, None);
-    let slow = climb_with(
-        "rtf01",
+fn a_climb_slowed_four_times_scores_as_one_in_real_time() {
+    let scenario = config_dir().root().join("scenarios").join("short_flight.toml");
+    let scenario = scenario.to_str().expect("a UTF-8 path");
+    let real = climb_with(
+        "rtf1",
         1,
         None,
-        &["--real-time-factor", "0.1", "--no-record"],
-        Duration::from_secs(900),
+        &["--scenario", scenario, "--no-record"],
+        Duration::from_secs(240),
+    );
+    let slow = climb_with(
+        "rtf025",
+        1,
+        None,
+        &[
+            "--scenario",
+            scenario,
+            "--real-time-factor",
+            "0.25",
+            "--no-record",
+        ],
+        Duration::from_secs(600),
     );
     for c in [&real, &slow] {
         assert_eq!(c.outcome(), "completed", "{}", c.summary);
@@ -428,9 +442,9 @@ fn a_climb_slowed_ten_times_scores_as_one_in_real_time() {
             c.leftovers
         );
     }
-    assert_eq!(slow.f("real_time_factor"), 0.1);
+    assert_eq!(slow.f("real_time_factor"), 0.25);
     assert!(
-        slow.f("wall_time_s") > 5.0 * real.f("wall_time_s"),
+        slow.f("wall_time_s") > 2.5 * real.f("wall_time_s"),
         "the slowed run took {} s against {} s",
         slow.f("wall_time_s"),
         real.f("wall_time_s")
@@ -462,7 +476,7 @@ fn a_climb_slowed_ten_times_scores_as_one_in_real_time() {
         real.f("ln_dl_dr_rms")
     );
     eprintln!(
-        "figure: real-time factor 1 vs 0.1, seed 1: V_eff {:.2} / {:.2} cm/s, theta_RMS {:.3} / {:.3} deg, \
+        "figure: real-time factor 1 vs 0.25, seed 1, four risers: V_eff {:.2} / {:.2} cm/s, theta_RMS {:.3} / {:.3} deg, \
          ln RMS {:.3} / {:.3}, ascent {:.2} / {:.2} s, wall {:.0} / {:.0} s",
         real.f("v_eff_cm_s"),
         slow.f("v_eff_cm_s"),

@@ -35,22 +35,25 @@ done
 
 if ((climb)); then
     # The bus of the whole climb recorded by can-utils, and bad frames injected into it during the
-    # climb: a gyro frame of the wrong length, an error frame, a foreign id, every 15 s.
+    # climb: a gyro frame of the wrong length, an error frame, a foreign id, every 10 s. The flight is
+    # the paper's staircase cut to four risers: every phase of a climb, in the time the emulated
+    # guest can spare in CI.
     candump -L "vcan0,0:0,#FFFFFFFF" > "$out/climb.candump" &
     candump_pid=$!
-    rounds=8
+    rounds=4
     (
-        sleep 30
+        sleep 20
         for _ in $(seq "$rounds"); do
             cansend vcan0 190#0102
             cansend vcan0 20000080#0000000000000000
             cansend vcan0 7F0#DEADBEEF
-            sleep 15
+            sleep 10
         done
     ) &
     inject_pid=$!
     echo "guest: climb over vcan0 and /dev/video10 at real-time factor $rtf, $rounds rounds of bad frames injected"
     if ! target/release/stairctl climb --sim --seed 1 --can vcan0 --camera /dev/video10 \
+        --scenario config/scenarios/short_flight.toml \
         --real-time-factor "$rtf" --out "$out/climb" --no-record --json > "$out/climb.json" 2> "$out/climb.err"; then
         echo "guest: climb FAILED"; tail -n 20 "$out/climb.err"; status=1
     fi
@@ -86,6 +89,7 @@ PY
     if [[ "${STAIR_VM_COMPARE:-0}" == 1 ]]; then
         echo "guest: the same climb over the shared-memory bus and topic camera"
         target/release/stairctl climb --sim --seed 1 --real-time-factor "$rtf" --out "$out/climb-shm" \
+            --scenario config/scenarios/short_flight.toml \
             --no-record --json > "$out/climb-shm.json" 2> "$out/climb-shm.err" || true
         python3 -c "import json; d = json.load(open('$out/climb-shm.json')); print('guest shm climb:', {k: d.get(k) for k in ['outcome', 'v_eff_cm_s', 'theta_rms_deg', 'ln_dl_dr_rms', 'ascent_time_s', 'wall_time_s']})" || true
     fi
