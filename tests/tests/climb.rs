@@ -400,8 +400,11 @@ fn truth_at(path: &Path, t_s: f64) -> f64 {
 /// scale. The flight is the paper's staircase cut to four risers (`short_flight.toml`), so the
 /// slowed climb takes under a minute; the emulated guest of `tests/vm` climbs it ten times slowed.
 /// The bounds are the run noise: a realtime climb is not bit-repeatable (its timing is the
-/// machine's); see SLOWED_CLIMB_NOISE. A clock that slowed only part of the run (a timer, the
-/// physics, a baud-paced line) is off by far more: most such climbs do not complete at all.
+/// machine's). Measured on this 2-vCPU VM, real time against slowed: V_eff 46.89 / 46.91 cm/s,
+/// theta_RMS 0.683 / 0.693 deg, RMS ln(dL/dR) 0.054 / 0.053, ascent 2.31 / 2.31 s, wall 11 / 41 s;
+/// on the paper's 13 risers three real-time climbs of seed 1 spread over V_eff 50.9-54.5 cm/s and
+/// theta_RMS 0.78-0.87 deg. A clock that slowed only part of the run (a timer, the physics, a
+/// baud-paced line) is off by far more: most such climbs do not complete at all.
 #[test]
 fn a_climb_slowed_four_times_scores_as_one_in_real_time() {
     let scenario = config_dir().root().join("scenarios").join("short_flight.toml");
