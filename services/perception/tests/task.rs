@@ -106,7 +106,7 @@ fn frames_are_taken_at_the_vision_rate_and_a_process_without_laser_ignores_scans
     p.process.laser = false;
     let mut task = PerceptionTask::new(&robot, &p);
     // A 30 Hz camera with a millisecond of jitter: every third frame is taken.
-    let jittered = |k: u64| k * 33_333_333 + if k % 2 == 0 { 1_000_000 } else { 0 };
+    let jittered = |k: u64| k * 33_333_333 + if k.is_multiple_of(2) { 1_000_000 } else { 0 };
     let taken = (0..30u64).filter(|&k| task.frame_due(jittered(k))).count();
     assert_eq!(taken, 10);
     assert!(task.on_scan(&scan_message(&[1.0; 361]), 1).unwrap().is_none());
