@@ -141,3 +141,71 @@ fn an_ipc_setup_failure_is_a_runtime_error() {
     let out = stairctl(&["status", "--config", dir.path().to_str().unwrap()], &[]);
     failed(&out, 4, "iceoryx2 node");
 }
+
+#[test]
+fn a_profile_overlay_with_a_bad_value_is_refused_by_check_config_with_its_file_and_key() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
+    let dir = tempfile::tempdir().unwrap();
+    for f in [
+        "robot.toml",
+        "ipc.toml",
+        "processes.toml",
+        "perception.toml",
+        "estimator.toml",
+        "controller.toml",
+    ] {
+        std::fs::copy(src.join(f), dir.path().join(f)).unwrap();
+    }
+    let paper = dir.path().join("profiles/paper");
+    std::fs::create_dir_all(&paper).unwrap();
+    std::fs::write(
+        paper.join("perception.toml"),
+        "extends = \"../../perception.toml\"\n[process]\nvision_rate_hz = 300.0\n",
+    )
+    .unwrap();
+    let out = stairctl(&["check-config", "--config", dir.path().to_str().unwrap()], &[]);
+    let report = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        report.contains("profiles/paper/perception.toml: process.vision_rate_hz:"),
+        "{report}"
+    );
+    assert!(
+        report.contains("ok      ") && report.contains("controller.toml"),
+        "{report}"
+    );
+    failed(&out, 3, "refused");
+}
+
+#[test]
+fn eval_takes_a_scenario_file_and_refuses_a_bad_one_with_its_key() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
+    let short = src.join("scenarios/short_flight.toml");
+    let out = stairctl(
+        &[
+            "eval",
+            "--runs",
+            "1",
+            "--json",
+            "--scenario",
+            short.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["paper"]["climbs"][0]["outcome"], "ReachedTop", "{v}");
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("steep.toml");
+    std::fs::write(
+        &bad,
+        format!("extends = \"{}\"\n[staircase]\nrise_m = -0.2\n", short.display()),
+    )
+    .unwrap();
+    let out = stairctl(&["eval", "--runs", "1", "--scenario", bad.to_str().unwrap()], &[]);
+    failed(&out, 3, "staircase.rise_m");
+}

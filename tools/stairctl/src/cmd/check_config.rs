@@ -1,11 +1,12 @@
-//! `stairctl check-config [--config DIR]`: load every project file and report what is wrong.
+//! `stairctl check-config [--config DIR]`: load every project file (the process set's, the
+//! algorithms' and each profile's overlays of them) and report what is wrong.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use stair_config::ConfigDir;
 use stair_config::ipc::IpcConfig;
 use stair_config::processes::ProcessSet;
 use stair_config::robot::RobotModel;
+use stair_config::{ConfigDir, ConfigError};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -17,19 +18,49 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let dir = ConfigDir::discover(args.config.as_deref())?;
     let mut failed = 0;
-    let mut report = |name: &str, result: Result<(), stair_config::ConfigError>| match result {
-        Ok(()) => println!("ok      {}", dir.path(name).display()),
+    let mut report = |path: &Path, result: Result<(), ConfigError>| match result {
+        Ok(()) => println!("ok      {}", path.display()),
         Err(e) => {
             failed += 1;
             println!("{e}");
         }
     };
-    report("robot.toml", dir.load::<RobotModel>("robot.toml").map(drop));
-    report("ipc.toml", dir.load::<IpcConfig>("ipc.toml").map(drop));
-    report(
-        "processes.toml",
-        dir.load::<ProcessSet>("processes.toml").map(drop),
-    );
+    let base: [(&str, Check); 3] = [
+        ("robot.toml", |p| stair_config::load::<RobotModel>(p).map(drop)),
+        ("ipc.toml", |p| stair_config::load::<IpcConfig>(p).map(drop)),
+        ("processes.toml", |p| {
+            stair_config::load::<ProcessSet>(p).map(drop)
+        }),
+    ];
+    for (name, check) in base {
+        report(&dir.path(name), check(&dir.path(name)));
+    }
+    // The algorithms' files: the base ones, then each profile's overlays of them.
+    let algorithms: [(&str, Check); 3] = [
+        (perception::PerceptionParams::FILE, |p| {
+            stair_config::load::<perception::PerceptionParams>(p).map(drop)
+        }),
+        ("estimator.toml", |p| {
+            stair_config::load::<estimator::EstimatorParams>(p).map(drop)
+        }),
+        (controller::CONFIG_FILE, |p| {
+            stair_config::load::<controller::ControllerParams>(p).map(drop)
+        }),
+    ];
+    let profiles: Vec<Option<String>> = std::iter::once(None)
+        .chain(dir.profiles().into_iter().map(Some))
+        .collect();
+    for profile in &profiles {
+        for (name, check) in algorithms {
+            let path = profile
+                .as_deref()
+                .map_or_else(|| dir.path(name), |p| dir.profile_path(p, name));
+            // A profile that does not overlay a file runs the base one, checked already.
+            if profile.is_none() || path != dir.path(name) {
+                report(&path, check(&path));
+            }
+        }
+    }
     if failed > 0 {
         return Err(crate::exit::config_refused(format!(
             "{failed} configuration file(s) refused"
@@ -37,3 +68,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+/// Load one file as its type, keeping only the verdict.
+type Check = fn(&Path) -> Result<(), ConfigError>;

@@ -1,7 +1,8 @@
-//! `stairctl eval [--runs N] [--algorithm paper|baseline|beyond] [--compare] [--seed S] [--json]`:
-//! seeded climbs of the calibrated staircase (config/scenarios/paper_staircase.toml) with the real
-//! perception, estimator and controller libraries in the simulator's fast mode (tools/stair_eval),
-//! scored as the paper's Table 1.
+//! `stairctl eval [--runs N] [--algorithm paper|baseline|beyond] [--compare] [--seed S]
+//! [--scenario FILE] [--json]`: seeded climbs of the calibrated staircase (by default
+//! config/scenarios/paper_staircase.toml) with the perception, estimator and controller processes'
+//! own tasks in the simulator's fast mode (tools/stair_eval), each algorithm the profile `stairctl
+//! climb --algorithm` runs, scored as the paper's Table 1.
 //!
 //! Seeds S..S+N; the same seed is the same climb for every algorithm (placement, disturbances,
 //! sensor noise). `--compare` runs paper, baseline and beyond on the same seeds beside Table 1.
@@ -37,6 +38,10 @@ pub struct Args {
     /// Threads (1 or 2: the machine is shared).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=2))]
     jobs: u64,
+    /// Scenario file (default: the simulator's, config/scenarios/paper_staircase.toml), checked
+    /// like any configuration file.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
     /// Configuration directory (default: $STAIR_CONFIG_DIR, else the nearest config/).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -48,7 +53,10 @@ fn parse_algorithm(s: &str) -> Result<Algorithm, String> {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.runs >= 1, "--runs must be at least 1");
-    let setup = Setup::discover(args.config.as_deref())?;
+    let mut setup = Setup::discover(args.config.as_deref())?;
+    if let Some(file) = &args.scenario {
+        setup.scenario = stair_config::load(file)?;
+    }
     let algorithms: Vec<Algorithm> = if args.compare {
         vec![Algorithm::Paper, Algorithm::Baseline, Algorithm::Beyond]
     } else {
