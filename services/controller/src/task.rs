@@ -235,8 +235,8 @@ impl ControllerTask {
 }
 
 /// ln of a centre ratio d_L/d_R, when it is a usable one (finite and positive: both walls seen at
-/// real distances).
-fn ln_ratio(ratio: f64) -> Option<f64> {
+/// real distances). The one rule for what the controller steers on, and what tools log as its centre.
+pub fn ln_ratio(ratio: f64) -> Option<f64> {
     (ratio.is_finite() && ratio > 0.0).then(|| ratio.ln())
 }
 

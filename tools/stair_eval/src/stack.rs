@@ -18,7 +18,7 @@
 use std::cell::RefCell;
 
 use controller::Controller;
-use controller::task::ControllerTask;
+use controller::task::{ControllerTask, ln_ratio};
 use estimator::AttitudeFilter;
 use estimator::task::EstimatorTask;
 use perception::task::PerceptionTask;
@@ -114,11 +114,6 @@ pub enum LogEntry {
 
 fn ns(s: f64) -> u64 {
     (s.max(0.0) * 1e9).round() as u64
-}
-
-/// ln of a published centre ratio, when it is one.
-fn ln_ratio(ratio: f64) -> Option<f64> {
-    (ratio.is_finite() && ratio > 0.0).then(|| ratio.ln())
 }
 
 impl Stack {
