@@ -10,11 +10,13 @@
 //!
 //! No other crate spells a topic name: they all use the constants of [`topics`].
 
+pub mod align;
 mod header;
 pub mod messages;
 mod name;
 pub mod topics;
 
+pub use align::{HeldInputs, NotHeld, Tally};
 pub use header::{Header, SourceId};
 pub use iceoryx2::prelude::ZeroCopySend;
 pub use messages::*;

@@ -68,10 +68,12 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
             rt.telemetry().record(period_hist, now - last_publish_ns);
         }
         last_publish_ns = if p.operating { now } else { 0 };
-        let stamp = p
-            .derived_from
-            .as_ref()
-            .map_or(Stamp::sensor(now), Stamp::derived_from);
+        // Stamped with the step's own time: a recording then holds what each command was computed
+        // for, and a replay steps at it.
+        let stamp = Stamp {
+            acquired_ns: p.at_ns,
+            origin_ns: p.origin_ns(),
+        };
         tracks.send(stamp, &p.command)?;
         Ok(())
     };
@@ -112,6 +114,9 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
             }
             Wake::Data(_) | Wake::Deadline(_) => return Err(wake.unrouted()),
             Wake::Timer(_) => {}
+        }
+        for (reason, n) in task.drain_not_held() {
+            rt.telemetry().count(reason, n);
         }
         Ok(Flow::Continue)
     })?;

@@ -146,6 +146,12 @@ pub struct InputLimits {
     pub max_abs_heading_deg: f64,
     /// Through bad or stale attitude the last good command is held for this long, then the tracks stop.
     pub hold_last_command_s: f64,
+    /// Laser and vision observations are seen from their publish time plus this lag, at the first
+    /// step at or after it, not from when they happen to arrive: so the process, the simulator's
+    /// fast mode and a replay step on the same observations (`shm_types::align`). Longer than a
+    /// hop takes on a healthy machine; an observation slower than this is taken at once and
+    /// counted `input_late`.
+    pub align_observations_s: f64,
 }
 
 impl ControllerParams {
@@ -296,5 +302,6 @@ impl Validate for InputLimits {
         v.range("attitude_max_age_s", self.attitude_max_age_s, 0.001, 10.0);
         v.range("max_abs_heading_deg", self.max_abs_heading_deg, 1.0, 90.0);
         v.range("hold_last_command_s", self.hold_last_command_s, 0.0, 2.0);
+        v.range("align_observations_s", self.align_observations_s, 0.0, 0.1);
     }
 }

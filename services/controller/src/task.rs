@@ -14,8 +14,8 @@
 //! `now_ns` passed in.
 
 use shm_types::{
-    AttitudeEstimate, ControlMode, EstimatorStatus, Header, LaserWalls, Message, ObservationStatus,
-    TrackCommand, VisionEdges,
+    AttitudeEstimate, ControlMode, EstimatorStatus, Header, HeldInputs, LaserWalls, Message,
+    ObservationStatus, Tally, TrackCommand, VisionEdges,
 };
 use stair_config::robot::RobotModel;
 
@@ -40,7 +40,28 @@ pub struct Publish {
     pub operating: bool,
     /// The library's input fault at this step, if any (counted under this name).
     pub fault: Option<&'static str>,
+    /// The step's time (`now_ns`): the command's header carries it as its acquisition time, so a
+    /// recording holds the time each command was computed for and a replay steps at it.
+    pub at_ns: u64,
 }
+
+impl Publish {
+    /// The start of the command's data chain: the estimate's origin (its gyro sample), or the
+    /// step itself for a command computed without one.
+    pub fn origin_ns(&self) -> u64 {
+        self.derived_from.map_or(self.at_ns, |h| h.origin_ns)
+    }
+}
+
+/// An observation held until it is due.
+#[derive(Debug, Clone, Copy)]
+enum Held {
+    Laser(LaserWalls),
+    Vision(VisionEdges),
+}
+
+/// Room for the observations of one alignment lag and then some.
+const HELD_OBSERVATIONS: usize = 16;
 
 /// The controller process between its ports.
 #[derive(Debug, Clone)]
@@ -63,6 +84,11 @@ pub struct ControllerTask {
     /// Beyond this age the laser's centre gives way to vision's (controller.toml
     /// `centering.max_age_s`).
     centre_max_age_s: f64,
+    /// Observations waiting for the step they are due at (`shm_types::align`).
+    held: HeldInputs<Held, HELD_OBSERVATIONS>,
+    /// The last step's time: an observation due by then has arrived late.
+    last_step_ns: u64,
+    not_held: Tally,
 }
 
 impl ControllerTask {
@@ -82,6 +108,9 @@ impl ControllerTask {
             vision_heading: None,
             wall_ahead: None,
             centre_max_age_s: params.centering.max_age_s,
+            held: HeldInputs::new((params.inputs.align_observations_s * 1e9).round() as u64),
+            last_step_ns: 0,
+            not_held: Tally::default(),
         })
     }
 
@@ -128,6 +157,7 @@ impl ControllerTask {
             return None;
         }
         self.last_step_s = Some(t);
+        self.apply_due(now_ns);
         let inputs = self.inputs(now_ns, true);
         let cmd = self.control.step(&inputs);
         Some(Publish {
@@ -135,12 +165,14 @@ impl ControllerTask {
             derived_from: Some(header),
             operating: self.active && a.status == EstimatorStatus::OK,
             fault: cmd.fault.map(|f| f.name()),
+            at_ns: now_ns,
         })
     }
 
     /// No estimate for longer than the controller accepts: step without one (the library holds the
     /// last command briefly, then stops), so the tracks never run on stale data.
     pub fn on_attitude_silent(&mut self, now_ns: u64) -> Publish {
+        self.apply_due(now_ns);
         let inputs = self.inputs(now_ns, false);
         let cmd = self.control.step(&inputs);
         Publish {
@@ -148,12 +180,50 @@ impl ControllerTask {
             derived_from: None,
             operating: false,
             fault: cmd.fault.map(|f| f.name()),
+            at_ns: now_ns,
+        }
+    }
+
+    /// Laser walls, seen from the first step they are due at.
+    pub fn on_laser(&mut self, w: &LaserWalls, header: &Header) {
+        self.take(Held::Laser(*w), header);
+    }
+
+    /// Vision edges, seen from the first step they are due at.
+    pub fn on_vision(&mut self, e: &VisionEdges, header: &Header) {
+        self.take(Held::Vision(*e), header);
+    }
+
+    /// Observations that could not be held since the last call (`input_late`,
+    /// `input_hold_full`): taken at arrival, where a replay may take them elsewhere.
+    pub fn drain_not_held(&mut self) -> impl Iterator<Item = (&'static str, u64)> + use<> {
+        self.not_held.drain()
+    }
+
+    fn take(&mut self, held: Held, header: &Header) {
+        if let Err(why) = self.held.hold(held, header, self.last_step_ns) {
+            self.not_held.add(why.name());
+            self.apply(held, header);
+        }
+    }
+
+    fn apply_due(&mut self, now_ns: u64) {
+        self.last_step_ns = self.last_step_ns.max(now_ns);
+        while let Some((held, header)) = self.held.take_due(now_ns) {
+            self.apply(held, &header);
+        }
+    }
+
+    fn apply(&mut self, held: Held, header: &Header) {
+        match held {
+            Held::Laser(w) => self.apply_laser(&w, header),
+            Held::Vision(e) => self.apply_vision(&e, header),
         }
     }
 
     /// Laser walls: the centre when the scan saw both walls at real distances, the wall ahead
     /// when it saw one.
-    pub fn on_laser(&mut self, w: &LaserWalls, header: &Header) {
+    fn apply_laser(&mut self, w: &LaserWalls, header: &Header) {
         if w.status == ObservationStatus::OK
             && let Some(r) = ln_ratio(w.d_left_m / w.d_right_m)
         {
@@ -166,7 +236,7 @@ impl ControllerTask {
 
     /// Vision edges: the heading when the frame had one, the centre when it saw both walls'
     /// contacts.
-    pub fn on_vision(&mut self, e: &VisionEdges, header: &Header) {
+    fn apply_vision(&mut self, e: &VisionEdges, header: &Header) {
         if e.status.has_heading() {
             self.vision_heading = Some((e.heading_rad, *header));
         }

@@ -177,3 +177,70 @@ fn the_baseline_keeps_driving_between_its_updates() {
     }
     assert!(modes.iter().all(|&m| m == ControlMode::ACTIVE), "{modes:?}");
 }
+
+#[test]
+fn an_observation_is_seen_from_the_step_it_is_due_at_whatever_its_arrival() {
+    // The baseline on the flight moves its reference with every centre it takes, so the commands
+    // show which step saw which frame. One run hands each frame over as soon as it is published,
+    // one just after the step it was published before (a slower hop, still inside the lag): the
+    // same commands. A frame handed over after the step it was due at is taken at once, and
+    // counted late.
+    let params = ControllerParams {
+        algorithm: Algorithm::Baseline,
+        ..common::params()
+    };
+    let lag_ns = (params.inputs.align_observations_s * 1e9).round() as u64;
+    assert!(lag_ns > MS, "the lag spans a hop");
+    let mut pitched = estimate(EstimatorStatus::OK, 0.0);
+    pitched.pitch_rad = 30f64.to_radians();
+    // `after_steps`: 0 before the next step, 1 after it, 2 after the one after.
+    let run = |after_steps: usize| {
+        let mut t = task(&params);
+        t.set_active(true);
+        let mut commands = Vec::new();
+        let mut in_flight = std::collections::VecDeque::new();
+        for k in 0..57u64 {
+            let at = 1_000 * MS + k * 35 * MS;
+            let mut e = VisionEdges::zeroed();
+            (e.status, e.d_ratio) = (ObservationStatus::OK, 1.0 + 0.01 * k as f64);
+            // Published 1 ms before this step: due only at the next one.
+            let published = at - MS;
+            let mut h = header(published - 20 * MS);
+            h.published_ns = published;
+            in_flight.push_back((e, h, after_steps));
+            let hand_over =
+                |t: &mut ControllerTask,
+                 in_flight: &mut std::collections::VecDeque<(VisionEdges, Header, usize)>| {
+                    while in_flight.front().is_some_and(|(_, _, wait)| *wait <= 1) {
+                        let (e, h, _) = in_flight.pop_front().unwrap();
+                        t.on_vision(&e, &h);
+                    }
+                    in_flight
+                        .iter_mut()
+                        .for_each(|(_, _, wait)| *wait = wait.saturating_sub(1));
+                };
+            if after_steps == 0 {
+                hand_over(&mut t, &mut in_flight);
+            }
+            commands.extend(step(&mut t, &pitched, at).map(|p| (p.command.left_m_s, p.command.right_m_s)));
+            if after_steps > 0 {
+                hand_over(&mut t, &mut in_flight);
+            }
+        }
+        (commands, t.drain_not_held().collect::<Vec<_>>())
+    };
+    let (prompt, none_late) = run(0);
+    let (slower, still_none_late) = run(1);
+    assert!(none_late.is_empty() && still_none_late.is_empty());
+    assert_eq!(prompt, slower, "handed over after a step it was not yet due at");
+    assert!(
+        prompt.windows(2).any(|w| w[0] != w[1]),
+        "the frames move the commands"
+    );
+    let (stalled, late) = run(2);
+    assert!(
+        matches!(late.as_slice(), [("input_late", n)] if *n > 50),
+        "{late:?}"
+    );
+    assert_ne!(stalled, prompt, "a late frame is seen a step later");
+}

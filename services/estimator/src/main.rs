@@ -14,7 +14,7 @@ static ALLOC: stair_runtime::CountingAllocator = stair_runtime::CountingAllocato
 use std::time::Duration;
 
 use estimator::EstimatorParams;
-use estimator::task::{EstimatorTask, Refused, Start};
+use estimator::task::{EstimatorTask, Start};
 use shm_types::{ProcessState, topics};
 use stair_config::robot::RobotModel;
 use stair_runtime::Input;
@@ -63,11 +63,6 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
     }
     rt.set_state(ProcessState::INACTIVE);
 
-    let counted = |r: Result<(), Refused>| {
-        if let Err(reason) = r {
-            rt.telemetry().reject(reason);
-        }
-    };
     let inputs: [&dyn Input; 6] = [&lifecycle, &gyro, &tilt, &laser, &vision, &motor];
     rt.run(&inputs, &[], |wake| {
         match wake {
@@ -92,22 +87,22 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
             }
             Wake::Data(i) if i.is(&tilt) => {
                 while let Some(s) = tilt.receive()? {
-                    counted(task.on_tilt(&s, s.header()));
+                    task.on_tilt(&s, s.header());
                 }
             }
             Wake::Data(i) if i.is(&motor) => {
                 while let Some(fb) = motor.receive()? {
-                    counted(task.on_motor_feedback(&fb, fb.header()));
+                    task.on_motor_feedback(&fb, fb.header());
                 }
             }
             Wake::Data(i) if i.is(&laser) => {
                 while let Some(w) = laser.receive()? {
-                    counted(task.on_laser(&w, w.header()));
+                    task.on_laser(&w, w.header());
                 }
             }
             Wake::Data(i) if i.is(&vision) => {
                 while let Some(e) = vision.receive()? {
-                    counted(task.on_vision(&e, e.header()));
+                    task.on_vision(&e, e.header());
                 }
             }
             Wake::Deadline(i) if i.is(&gyro) => {
@@ -119,6 +114,15 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
             }
             Wake::Data(_) | Wake::Deadline(_) => return Err(wake.unrouted()),
             Wake::Timer(_) => {}
+        }
+        // Refusals of held inputs happen when they are applied, at a later gyro sample.
+        for (reason, n) in task.drain_refused() {
+            for _ in 0..n {
+                rt.telemetry().reject(reason);
+            }
+        }
+        for (reason, n) in task.drain_not_held() {
+            rt.telemetry().count(reason, n);
         }
         Ok(Flow::Continue)
     })?;

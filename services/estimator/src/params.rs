@@ -41,6 +41,12 @@ pub struct ProcessParams {
     /// handling through the filter's history), or when it arrives, as a filter without a history
     /// would (the paper's).
     pub fuse_headings_at: FuseAt,
+    /// Tilt readings, drive reports and headings are applied at their publish time plus this lag,
+    /// before the first gyro sample acquired at or after it, not when they happen to arrive: so
+    /// the process, the simulator's fast mode and a replay apply each at the same gyro sample
+    /// (`shm_types::align`). Longer than a hop takes on a healthy machine (p99.9 under 1 ms); an
+    /// input slower than this is applied at once and counted `input_late`.
+    pub align_inputs_s: f64,
 }
 
 /// See [`ProcessParams::fuse_headings_at`].
@@ -441,6 +447,7 @@ impl Validate for ProcessParams {
         v.range("tilt_sigma_deg", self.tilt_sigma_deg, 0.01, 20.0);
         v.range("resume_max_age_s", self.resume_max_age_s, 0.0, 60.0);
         v.range("gyro_deadline_s", self.gyro_deadline_s, 0.001, 1.0);
+        v.range("align_inputs_s", self.align_inputs_s, 0.0, 0.1);
     }
 }
 

@@ -8,8 +8,8 @@
 //! (CLOCK_MONOTONIC ns), or `now_ns` where the task needs the present (resuming, coasting).
 
 use shm_types::{
-    EstimatorCheckpoint, EstimatorStatus, GyroSample, Header, LaserWalls, MotorFeedback, TiltSample,
-    VisionEdges,
+    EstimatorCheckpoint, EstimatorStatus, GyroSample, Header, HeldInputs, LaserWalls, MotorFeedback, Tally,
+    TiltSample, VisionEdges,
 };
 use stair_config::robot::{GRAVITY, RobotModel};
 
@@ -58,6 +58,25 @@ pub struct EstimatorTask {
     active: bool,
     generation: u64,
     start: Start,
+    /// Inputs waiting for the gyro sample they are due at (`shm_types::align`).
+    held: HeldInputs<Held, HELD_INPUTS>,
+    /// The newest gyro sample's time (or coasting's): an input due by then has arrived late.
+    applied_until_ns: u64,
+    refused: Tally,
+    not_held: Tally,
+}
+
+/// Room for the inputs of one alignment lag and then some: at 4 ms, one drive report, one tilt
+/// and a heading or two are held at a time.
+const HELD_INPUTS: usize = 32;
+
+/// An input held until it is due.
+#[derive(Debug, Clone, Copy)]
+enum Held {
+    Tilt(TiltSample),
+    Motor(MotorFeedback),
+    Laser(LaserWalls),
+    Vision(VisionEdges),
 }
 
 impl EstimatorTask {
@@ -84,6 +103,10 @@ impl EstimatorTask {
             active: false,
             generation: checkpoint.map_or(0, |c| c.generation),
             start,
+            held: HeldInputs::new((params.process.align_inputs_s * 1e9).round() as u64),
+            applied_until_ns: 0,
+            refused: Tally::default(),
+            not_held: Tally::default(),
         }
     }
 
@@ -111,15 +134,27 @@ impl EstimatorTask {
         &self.filter
     }
 
-    /// A gyro sample: propagate, checkpoint, and the estimate at its time.
+    /// A gyro sample: propagate to its time, apply every held input due by then (tilt, drive
+    /// reports, headings, in due order), checkpoint, and the estimate at its time.
+    ///
+    /// Inputs are applied at the first gyro sample acquired at or after their publish time plus
+    /// `process.align_inputs_s`, not when they arrive (`shm_types::align`): so the process, the
+    /// simulator's fast mode and a replay of a recording give the same estimate for each sample.
     pub fn on_gyro(&mut self, sample: &GyroSample, header: &Header) -> Result<Option<GyroOutput>, Refused> {
-        if sample.flags & GyroSample::BOARD_FAULT != 0 {
-            return Err("gyro_board_fault");
+        let propagated = if sample.flags & GyroSample::BOARD_FAULT != 0 {
+            Err("gyro_board_fault")
+        } else {
+            self.filter
+                .propagate(secs(header.acquired_ns), sample.rates_rad_s)
+                .map(|_| ())
+                .map_err(Rejection::name)
+        };
+        if propagated.is_ok() {
+            self.last_rates = sample.rates_rad_s;
         }
-        self.filter
-            .propagate(secs(header.acquired_ns), sample.rates_rad_s)
-            .map_err(Rejection::name)?;
-        self.last_rates = sample.rates_rad_s;
+        // Due inputs are applied at a refused sample too: their time has come either way.
+        self.apply_due(header.acquired_ns);
+        propagated?;
         let Some(estimate) = self.filter.estimate() else {
             return Ok(None);
         };
@@ -134,14 +169,89 @@ impl EstimatorTask {
     /// DEGRADED estimate to publish if active.
     pub fn on_gyro_silent(&mut self, now_ns: u64) -> Option<shm_types::AttitudeEstimate> {
         self.filter.coast(secs(now_ns));
+        self.apply_due(now_ns);
         let estimate = self.filter.estimate().filter(|_| self.active)?;
         let mut msg = message(&estimate, &[0.0; 3]);
         msg.status = EstimatorStatus::DEGRADED;
         Some(msg)
     }
 
-    /// An inclinometer reading: the tracks' acceleration taken out, fused at its time.
-    pub fn on_tilt(&mut self, s: &TiltSample, header: &Header) -> Result<(), Refused> {
+    /// An inclinometer reading, applied when due (see [`EstimatorTask::on_gyro`]): the tracks'
+    /// acceleration taken out, fused at its time.
+    pub fn on_tilt(&mut self, s: &TiltSample, header: &Header) {
+        self.take(Held::Tilt(*s), header);
+    }
+
+    /// A drive report, applied when due: the tracks' speeds, for the acceleration taken out of the
+    /// tilt.
+    pub fn on_motor_feedback(&mut self, fb: &MotorFeedback, header: &Header) {
+        self.take(Held::Motor(*fb), header);
+    }
+
+    /// The laser's heading, applied when due and fused at the time its scan was taken (the
+    /// processing delay is absorbed by the filter's history).
+    pub fn on_laser(&mut self, w: &LaserWalls, header: &Header) {
+        self.take(Held::Laser(*w), header);
+    }
+
+    /// The vision heading, as the laser's.
+    pub fn on_vision(&mut self, e: &VisionEdges, header: &Header) {
+        self.take(Held::Vision(*e), header);
+    }
+
+    /// What was refused when applied since the last call, by the name each is counted under (the
+    /// shell adds them to the heartbeat's rejections after each wake-up).
+    pub fn drain_refused(&mut self) -> impl Iterator<Item = (Refused, u64)> + use<> {
+        self.refused.drain()
+    }
+
+    /// Inputs that could not be held since the last call (`input_late`, `input_hold_full`):
+    /// applied at arrival, where a replay may apply them elsewhere.
+    pub fn drain_not_held(&mut self) -> impl Iterator<Item = (&'static str, u64)> + use<> {
+        self.not_held.drain()
+    }
+
+    /// Inputs held for a later gyro sample.
+    pub fn held(&self) -> usize {
+        self.held.len()
+    }
+
+    /// Hold an input for the gyro sample it is due at; one that is already late (or finds the
+    /// buffer full) is applied now, and counted.
+    fn take(&mut self, input: Held, header: &Header) {
+        if let Err(why) = self.held.hold(input, header, self.applied_until_ns) {
+            self.not_held.add(why.name());
+            self.apply(input, header);
+        }
+    }
+
+    /// Every held input due by `now_ns`, in due order.
+    fn apply_due(&mut self, now_ns: u64) {
+        self.applied_until_ns = self.applied_until_ns.max(now_ns);
+        while let Some((input, header)) = self.held.take_due(now_ns) {
+            self.apply(input, &header);
+        }
+    }
+
+    fn apply(&mut self, input: Held, header: &Header) {
+        let outcome = match input {
+            Held::Tilt(s) => self.apply_tilt(&s, header),
+            Held::Motor(fb) => self.apply_motor_feedback(&fb, header),
+            // A scan or frame that saw no wall carries no heading and is not fused.
+            Held::Laser(w) if w.status.has_heading() => {
+                self.fuse_heading(header, w.heading_rad, w.heading_var_rad2, HeadingSource::Laser)
+            }
+            Held::Vision(e) if e.status.has_heading() => {
+                self.fuse_heading(header, e.heading_rad, e.heading_var_rad2, HeadingSource::Vision)
+            }
+            Held::Laser(_) | Held::Vision(_) => Ok(()),
+        };
+        if let Err(why) = outcome {
+            self.refused.add(why);
+        }
+    }
+
+    fn apply_tilt(&mut self, s: &TiltSample, header: &Header) -> Result<(), Refused> {
         if s.valid == 0 {
             // E002 (out of range, the angles pinned at the limit) is a saturated inclinometer;
             // any other flagged fault leaves the angles unusable too.
@@ -160,9 +270,8 @@ impl EstimatorTask {
         self.filter.update_tilt(&m).map(|_| ()).map_err(Rejection::name)
     }
 
-    /// A drive report: the tracks' speeds, for the acceleration taken out of the tilt. A silent
-    /// drive's speed is not known, so its report is not used (and not counted as refused).
-    pub fn on_motor_feedback(&mut self, fb: &MotorFeedback, header: &Header) -> Result<(), Refused> {
+    /// A silent drive's speed is not known, so its report is not used (and not counted as refused).
+    fn apply_motor_feedback(&mut self, fb: &MotorFeedback, header: &Header) -> Result<(), Refused> {
         if fb.faults & (MotorFeedback::LEFT_SILENT | MotorFeedback::RIGHT_SILENT) != 0 {
             return Ok(());
         }
@@ -176,23 +285,6 @@ impl EstimatorTask {
                 bias,
             )
             .map_err(Rejection::name)
-    }
-
-    /// The laser's heading, fused at the time its scan was taken (the processing delay is absorbed
-    /// by the filter's history). A scan that saw no wall carries no heading and is not fused.
-    pub fn on_laser(&mut self, w: &LaserWalls, header: &Header) -> Result<(), Refused> {
-        if !w.status.has_heading() {
-            return Ok(());
-        }
-        self.fuse_heading(header, w.heading_rad, w.heading_var_rad2, HeadingSource::Laser)
-    }
-
-    /// The vision heading, as the laser's.
-    pub fn on_vision(&mut self, e: &VisionEdges, header: &Header) -> Result<(), Refused> {
-        if !e.status.has_heading() {
-            return Ok(());
-        }
-        self.fuse_heading(header, e.heading_rad, e.heading_var_rad2, HeadingSource::Vision)
     }
 
     fn fuse_heading(

@@ -142,18 +142,80 @@ fn faulty_samples_are_refused_with_their_reason() {
         task.on_gyro(&gyro(f64::NAN), &header(2 * MS)).unwrap_err(),
         "non_finite"
     );
+    // Tilt, drive reports and headings are held until due (published + align_inputs_s) and
+    // refused, if at all, at the gyro sample that applies them.
     let mut t = level_tilt();
     (t.valid, t.error_code) = (0, 2);
-    assert_eq!(task.on_tilt(&t, &header(3 * MS)).unwrap_err(), "saturated");
+    task.on_tilt(&t, &header(3 * MS));
     // A silent drive's report is left out, not refused.
     let mut fb = MotorFeedback::zeroed();
     fb.faults = MotorFeedback::LEFT_SILENT;
     fb.left_m_s = f64::NAN;
-    assert_eq!(task.on_motor_feedback(&fb, &header(4 * MS)), Ok(()));
+    task.on_motor_feedback(&fb, &header(4 * MS));
     // A scan without a wall carries no heading: nothing to fuse, nothing refused.
     let mut w = walls(0.3);
     w.status = ObservationStatus::NO_OBSERVATION;
-    assert_eq!(task.on_laser(&w, &header(5 * MS)), Ok(()));
+    task.on_laser(&w, &header(5 * MS));
+    assert_eq!(task.held(), 3);
+    assert_eq!(
+        task.drain_refused().count(),
+        0,
+        "nothing is refused before it is applied"
+    );
+    let _ = task.on_gyro(&gyro(0.0), &header(6 * MS));
+    assert_eq!(task.held(), 3, "none is due yet");
+    let _ = task.on_gyro(&gyro(0.0), &header(5 * MS + align_ns(&p)));
+    assert_eq!(task.held(), 0);
+    assert_eq!(task.drain_refused().collect::<Vec<_>>(), [("saturated", 1)]);
+    assert_eq!(task.drain_not_held().count(), 0);
+}
+
+fn align_ns(p: &estimator::EstimatorParams) -> u64 {
+    (p.process.align_inputs_s * 1e9).round() as u64
+}
+
+#[test]
+fn inputs_are_applied_at_the_gyro_sample_they_are_due_at_whatever_their_arrival() {
+    // The same inputs, one run with each tilt and heading handed over as soon as it is published,
+    // one with each handed over a gyro sample later (a slower hop): the same estimates.
+    let p = common::params();
+    let period_ns = (1e9 / robot().sensors.gyro.rate_hz) as u64;
+    assert!(align_ns(&p) > period_ns / 2, "the lag spans a hop");
+    let run = |late: bool| {
+        let mut task = EstimatorTask::new(&p, &robot(), None, 0);
+        task.set_active(true);
+        let mut out = Vec::new();
+        let mut queue: Vec<(u64, Header)> = Vec::new();
+        for k in 1..=800u64 {
+            let t = k * period_ns;
+            // Published a fraction of a period before this sample, at a time of its own.
+            if k % 12 == 0 {
+                let h = header(t - period_ns / 3);
+                if late {
+                    queue.push((k, h))
+                } else {
+                    task.on_tilt(&level_tilt(), &h)
+                }
+            }
+            if late {
+                for (_, h) in queue.extract_if(.., |(at, _)| *at < k) {
+                    task.on_tilt(&level_tilt(), &h);
+                    task.on_laser(&walls(0.05), &h);
+                }
+            } else if k % 12 == 0 {
+                task.on_laser(&walls(0.05), &header(t - period_ns / 3));
+            }
+            let g = gyro(1e-4 * ((k % 5) as f64 - 2.0));
+            if let Ok(Some(o)) = task.on_gyro(&g, &header(t)) {
+                out.extend(o.attitude.map(|a| (a.q_jpl, a.covariance)));
+            }
+        }
+        assert_eq!(task.drain_not_held().count(), 0, "no input was late");
+        out
+    };
+    let (prompt, slower) = (run(false), run(true));
+    assert!(prompt.len() > 500, "converged and published");
+    assert_eq!(prompt, slower);
 }
 
 #[test]

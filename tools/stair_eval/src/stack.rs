@@ -196,19 +196,23 @@ impl Stack {
     /// Hand every message due by `now_s` to the tasks that subscribe to it.
     fn release(&mut self, now_s: f64) {
         while let Some(hop) = self.pending.pop_due(now_s) {
-            let refused = match hop {
-                Hop::Tilt(s, h) => self.estimator.on_tilt(&s, &h).err(),
+            match hop {
+                Hop::Tilt(s, h) => self.estimator.on_tilt(&s, &h),
                 Hop::Walls(w, h) => {
                     self.controller.on_laser(&w, &h);
-                    self.estimator.on_laser(&w, &h).err()
+                    self.estimator.on_laser(&w, &h);
                 }
                 Hop::Edges(e, h) => {
                     self.controller.on_vision(&e, &h);
-                    self.estimator.on_vision(&e, &h).err()
+                    self.estimator.on_vision(&e, &h);
                 }
-            };
-            self.stats.samples_refused += u64::from(refused.is_some());
+            }
         }
+    }
+
+    /// The estimator's refusals of held inputs, applied at its last gyro sample.
+    fn count_refused(&mut self) {
+        self.stats.samples_refused += self.estimator.drain_refused().map(|(_, n)| n).sum::<u64>();
     }
 
     /// An estimate reaches the controller: activated at the first OK one, and a step if due.
@@ -251,8 +255,7 @@ impl Autonomy for Stack {
         (fb.left_m_s, fb.right_m_s) = (s.left_m_s, s.right_m_s);
         (fb.commanded_left_m_s, fb.commanded_right_m_s) = (self.tracks.left_m_s, self.tracks.right_m_s);
         let h = self.header(s.measured_s, t);
-        let refused = self.estimator.on_motor_feedback(&fb, &h).is_err();
-        self.stats.samples_refused += u64::from(refused);
+        self.estimator.on_motor_feedback(&fb, &h);
     }
 
     fn on_gyro(&mut self, t: f64, s: &GyroSample) {
@@ -265,7 +268,9 @@ impl Autonomy for Stack {
             }
         }
         let h = self.header(s.measured_s, t);
-        match self.estimator.on_gyro(&g, &h) {
+        let out = self.estimator.on_gyro(&g, &h);
+        self.count_refused();
+        match out {
             Ok(Some(out)) => {
                 if let Some(a) = out.attitude {
                     // The estimate derives from the gyro sample: its header's times are the gyro's.
