@@ -8,7 +8,6 @@
 mod ipc;
 pub mod procs;
 mod step;
-mod wait_loop;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -19,7 +18,7 @@ use shm_types::ProcessState;
 use stair_config::ConfigDir;
 use stair_config::ipc::IpcConfig;
 use stair_config::processes::ProcessSet;
-use stair_runtime::{Runtime, RuntimeOptions, clock};
+use stair_runtime::{Flow, Runtime, RuntimeOptions, Wake, clock};
 use tracing::info;
 
 pub use step::{ChildEnv, Shell, restart_counter};
@@ -102,14 +101,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
     let tick = Duration::from_millis(set.supervisor.tick_period_ms);
     let mut notifier = crate::notify::Notifier::from_env();
-    wait_loop::run_until_terminated(&rt, &[&ports.heartbeats, &ports.responses], tick, |timer| {
-        shell.step(&rt, &ports, timer);
-        // On the tick: the watchdog is fed by the loop itself, so a hung loop starves it. Machine
-        // time: systemd's interval does not scale with a simulation's real-time factor.
-        if timer {
-            notifier.update(clock::machine_monotonic_ns(), &shell.core);
-        }
-    })?;
+    {
+        // Every input's notification steps the supervisor, and so does every tick. The runtime's
+        // loop carries on after a SIGSTOP/SIGCONT (`stairctl fault stop`) and ends only on
+        // SIGINT/SIGTERM, which then stops the set below.
+        let mut on_wake = |tick: bool| {
+            shell.step(&rt, &ports, tick);
+            // On the tick: the watchdog is fed by the loop itself, so a hung loop starves it.
+            // Machine time: systemd's interval does not scale with a simulation's real-time factor.
+            if tick {
+                notifier.update(clock::machine_monotonic_ns(), &shell.core);
+            }
+        };
+        on_wake(true);
+        rt.run(&[&ports.heartbeats, &ports.responses], &[tick], |wake| {
+            on_wake(matches!(wake, Wake::Timer(_)));
+            Ok(Flow::Continue)
+        })?;
+    }
     notifier.stopping();
     info!("termination requested: stopping the set");
     shell.shutdown(&rt, &ports, Duration::from_millis(set.supervisor.stop_timeout_ms));
