@@ -19,6 +19,11 @@ pub struct Qos {
     pub max_nodes: usize,
     /// Samples queued per subscriber; when full the oldest is overwritten (latest-value semantics).
     pub subscriber_buffer: usize,
+    /// Samples queued for a recorder (`stairctl record`, a climb's recording), which drains every
+    /// topic in batches from a process of normal priority: a replay needs every sample, and a
+    /// recorder held off its core for a moment must not lose any. The processes' own subscribers
+    /// keep `subscriber_buffer`.
+    pub recorder_buffer: usize,
     /// Samples a late subscriber receives on connecting (0: none).
     pub history: usize,
     /// Samples a publisher may hold loaned at once.
@@ -41,6 +46,8 @@ impl Qos {
             max_subscribers: 6,
             max_nodes: 12,
             subscriber_buffer: buffer,
+            // About a second of the gyro (200 Hz), many of the slower streams.
+            recorder_buffer: 256,
             history: 0,
             max_loaned: 2,
             max_borrowed: 2,
@@ -62,6 +69,7 @@ impl Qos {
             max_subscribers: 8,
             max_nodes: 32,
             subscriber_buffer: buffer,
+            recorder_buffer: buffer,
             history: 0,
             max_loaned: 2,
             max_borrowed: 2,
@@ -109,6 +117,8 @@ pub const CAMERA: Topic<CameraFrame> = Topic::new(
     "sensors/image",
     Qos {
         max_subscribers: 3,
+        // 300 KB a frame: recorded decimated anyway.
+        recorder_buffer: 1,
         ..Qos::sensor(1)
     },
 );
@@ -121,6 +131,7 @@ pub const CAN_BUS: Topic<CanFrame> = Topic::new(
         max_subscribers: 8,
         max_nodes: 12,
         subscriber_buffer: 64,
+        recorder_buffer: 256,
         history: 0,
         max_loaned: 4,
         max_borrowed: 4,
@@ -168,6 +179,7 @@ pub const SIM_CAMERA: Topic<CameraFrame> = Topic::new(
     "sim/camera",
     Qos {
         max_subscribers: 2,
+        recorder_buffer: 1,
         ..Qos::sensor(1)
     },
 );
@@ -209,6 +221,7 @@ pub mod bench {
         max_subscribers: 2,
         max_nodes: 4,
         subscriber_buffer: 4,
+        recorder_buffer: 4,
         history: 0,
         max_loaned: 2,
         max_borrowed: 2,

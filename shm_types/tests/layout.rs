@@ -36,7 +36,7 @@ pinned! {
     MotorFeedback => (40, 8, "stair.MotorFeedback.v1"),
     LaserWalls => (48, 8, "stair.LaserWalls.v1"),
     VisionEdges => (40, 8, "stair.VisionEdges.v1"),
-    AttitudeEstimate => (400, 8, "stair.AttitudeEstimate.v1"),
+    AttitudeEstimate => (408, 8, "stair.AttitudeEstimate.v2"),
     EstimatorCheckpoint => (360, 8, "stair.EstimatorCheckpoint.v1"),
     TrackCommand => (32, 8, "stair.TrackCommand.v1"),
     DrivePermit => (24, 8, "stair.DrivePermit.v1"),

@@ -47,12 +47,15 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
     let rt = Runtime::from_config(&process_name("estimator"), &dir)?;
 
     let lifecycle = LifecycleEndpoint::open(&rt)?;
-    let gyro_deadline = Duration::from_secs_f64(params.process.gyro_deadline_s);
-    let gyro = rt.subscriber(&topics::GYRO, Some(gyro_deadline))?;
     let tilt = rt.subscriber(&topics::TILT, None)?;
     let laser = rt.subscriber(&topics::LASER_WALLS, None)?;
     let vision = rt.subscriber(&topics::VISION_EDGES, None)?;
     let motor = rt.subscriber(&topics::MOTOR_FEEDBACK, None)?;
+    // The gyro last: every other input published after the first gyro sample this process
+    // receives is then received too (the task drops those published before it), so where a
+    // recording's replay starts is fixed by the gyro stream alone.
+    let gyro_deadline = Duration::from_secs_f64(params.process.gyro_deadline_s);
+    let gyro = rt.subscriber(&topics::GYRO, Some(gyro_deadline))?;
     let attitude = rt.publisher(&topics::ATTITUDE)?;
     let mut store = CheckpointStore::open(&rt)?;
 

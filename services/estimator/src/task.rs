@@ -64,7 +64,14 @@ pub struct EstimatorTask {
     applied_until_ns: u64,
     refused: Tally,
     not_held: Tally,
+    /// Gyro samples taken, and the first one's publish time (inputs published before it are
+    /// dropped).
+    gyro_samples: u64,
+    first_gyro_published_ns: Option<u64>,
 }
+
+/// What an input published before the first gyro sample is counted under.
+pub const BEFORE_START: &str = "input_before_start";
 
 /// Room for the inputs of one alignment lag and then some: at 4 ms, one drive report, one tilt
 /// and a heading or two are held at a time.
@@ -107,6 +114,8 @@ impl EstimatorTask {
             applied_until_ns: 0,
             refused: Tally::default(),
             not_held: Tally::default(),
+            gyro_samples: 0,
+            first_gyro_published_ns: None,
         }
     }
 
@@ -141,6 +150,8 @@ impl EstimatorTask {
     /// `process.align_inputs_s`, not when they arrive (`shm_types::align`): so the process, the
     /// simulator's fast mode and a replay of a recording give the same estimate for each sample.
     pub fn on_gyro(&mut self, sample: &GyroSample, header: &Header) -> Result<Option<GyroOutput>, Refused> {
+        self.gyro_samples += 1;
+        self.first_gyro_published_ns.get_or_insert(header.published_ns);
         let propagated = if sample.flags & GyroSample::BOARD_FAULT != 0 {
             Err("gyro_board_fault")
         } else {
@@ -161,7 +172,11 @@ impl EstimatorTask {
         self.generation += 1;
         Ok(Some(GyroOutput {
             checkpoint: checkpoint(&estimate, header.acquired_ns, self.generation),
-            attitude: self.active.then(|| message(&estimate, &sample.rates_rad_s)),
+            attitude: self.active.then(|| {
+                let mut m = message(&estimate, &sample.rates_rad_s);
+                m.gyro_samples = self.gyro_samples;
+                m
+            }),
         }))
     }
 
@@ -173,6 +188,7 @@ impl EstimatorTask {
         let estimate = self.filter.estimate().filter(|_| self.active)?;
         let mut msg = message(&estimate, &[0.0; 3]);
         msg.status = EstimatorStatus::DEGRADED;
+        msg.gyro_samples = self.gyro_samples;
         Some(msg)
     }
 
@@ -205,8 +221,9 @@ impl EstimatorTask {
         self.refused.drain()
     }
 
-    /// Inputs that could not be held since the last call (`input_late`, `input_hold_full`):
-    /// applied at arrival, where a replay may apply them elsewhere.
+    /// Inputs that could not be held since the last call (`input_late`, `input_hold_full`:
+    /// applied at arrival, where a replay may apply them elsewhere), and those dropped as
+    /// published before the first gyro sample ([`BEFORE_START`]).
     pub fn drain_not_held(&mut self) -> impl Iterator<Item = (&'static str, u64)> + use<> {
         self.not_held.drain()
     }
@@ -219,6 +236,16 @@ impl EstimatorTask {
     /// Hold an input for the gyro sample it is due at; one that is already late (or finds the
     /// buffer full) is applied now, and counted.
     fn take(&mut self, input: Held, header: &Header) {
+        // Published before the first gyro sample: the filter had not started, and which of these
+        // a process received depends on when it subscribed. Dropped by the stamp, so a replay
+        // drops the same ones.
+        if self
+            .first_gyro_published_ns
+            .is_none_or(|first| header.published_ns < first)
+        {
+            self.not_held.add(BEFORE_START);
+            return;
+        }
         if let Err(why) = self.held.hold(input, header, self.applied_until_ns) {
             self.not_held.add(why.name());
             self.apply(input, header);

@@ -42,7 +42,7 @@ pub(crate) fn open_topic<T: Message>(
         .max_publishers(q.max_publishers)
         .max_subscribers(q.max_subscribers)
         .max_nodes(q.max_nodes)
-        .subscriber_max_buffer_size(q.subscriber_buffer)
+        .subscriber_max_buffer_size(q.subscriber_buffer.max(q.recorder_buffer))
         .history_size(q.history)
         .subscriber_max_borrowed_samples(q.max_borrowed)
         .enable_safe_overflow(true)
@@ -331,6 +331,7 @@ impl<T: Message> Subscriber<T> {
         node: &Node<ipc::Service>,
         topic: &Topic<T>,
         deadline: Option<Duration>,
+        buffer: usize,
         telemetry: SharedTelemetry,
     ) -> Result<Self, RuntimeError> {
         let (data_service, event_service) = open_topic(node, topic)?;
@@ -341,7 +342,7 @@ impl<T: Message> Subscriber<T> {
         };
         let data = data_service
             .subscriber_builder()
-            .buffer_size(topic.qos.subscriber_buffer)
+            .buffer_size(buffer)
             .history_request(topic.qos.history)
             .create()
             .map_err(|e| fail("subscriber", reason(e)))?;

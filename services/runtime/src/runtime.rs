@@ -180,7 +180,25 @@ impl Runtime {
         topic: &Topic<T>,
         deadline: Option<Duration>,
     ) -> Result<Subscriber<T>, RuntimeError> {
-        Subscriber::create(&self.node, topic, deadline, self.telemetry.clone())
+        Subscriber::create(
+            &self.node,
+            topic,
+            deadline,
+            topic.qos.subscriber_buffer,
+            self.telemetry.clone(),
+        )
+    }
+
+    /// A recorder's subscriber: the topic's `recorder_buffer` deep, so a recorder that drains in
+    /// batches loses nothing (a replay needs every sample).
+    pub fn recorder_subscriber<T: Message>(&self, topic: &Topic<T>) -> Result<Subscriber<T>, RuntimeError> {
+        Subscriber::create(
+            &self.node,
+            topic,
+            None,
+            topic.qos.recorder_buffer,
+            self.telemetry.clone(),
+        )
     }
 
     /// Counters and histograms, to record what only the process knows (rejections, loop latency).

@@ -4,7 +4,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// The estimator's state, as the controller and the tools see it.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("stair.AttitudeEstimate.v1")]
+#[type_name("stair.AttitudeEstimate.v2")]
 #[repr(C)]
 pub struct AttitudeEstimate {
     /// JPL quaternion [x, y, z, w] rotating staircase-frame vectors into the body frame.
@@ -21,6 +21,10 @@ pub struct AttitudeEstimate {
     pub roll_rad: f64,
     pub status: EstimatorStatus,
     pub _reserved: [u8; 7],
+    /// Gyro samples this estimator instance has taken, this one included: where in the gyro
+    /// stream the instance began, so a replay of a recording starts its filter where the
+    /// process's started (and a restart shows as the count starting over).
+    pub gyro_samples: u64,
 }
 
 /// The estimator's health, as one byte.

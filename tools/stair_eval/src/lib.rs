@@ -21,6 +21,7 @@
 pub mod accuracy;
 pub mod delay;
 pub mod params;
+pub mod replay;
 pub mod run;
 pub mod shadow;
 pub mod sim_io;

@@ -57,6 +57,16 @@ impl Profile {
             controller: dir.load_profile(name, controller::CONFIG_FILE)?,
         })
     }
+
+    /// The files a process set runs with, as they are in `dir` (a run's staged configuration:
+    /// what `stairctl replay run` replays a recording with).
+    pub fn deployed(dir: &ConfigDir) -> Result<Self, ConfigError> {
+        Ok(Self {
+            perception: dir.load(PerceptionParams::FILE)?,
+            estimator: dir.load("estimator.toml")?,
+            controller: dir.load(controller::CONFIG_FILE)?,
+        })
+    }
 }
 
 /// Everything a climb needs, loaded and validated once.

@@ -2,7 +2,7 @@
 //! an MCAP file for Foxglove Studio, until Ctrl-C or the duration.
 
 mod codec;
-mod fields;
+pub(crate) mod fields;
 mod foxglove;
 mod recorder;
 

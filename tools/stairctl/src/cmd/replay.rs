@@ -1,3 +1,6 @@
+//! `stairctl replay run RECORDING.mcap [--out DIR] [--json]`: a recording through the processes'
+//! own tasks, their outputs beside the recorded ones ([`run`]).
+//!
 //! `stairctl replay can --candump FILE [--json]`: a can-utils recording of the bus checked
 //! against the drive profile and the gyro board's frame ([`can`]).
 //!
@@ -10,6 +13,7 @@
 //! Heading is CCW positive relative to the walls, modulo 90 deg, in [-45, 45).
 
 pub mod can;
+pub mod run;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -31,6 +35,9 @@ pub enum ReplayTarget {
     Imu(ImuArgs),
     /// Check a `candump -L` log of the CAN bus against the CiA 402 profile and the gyro frame.
     Can(can::CanArgs),
+    /// Feed an MCAP recording's sensor and perception topics through the processes' own tasks and
+    /// set their outputs beside the recorded ones (replay.mcap, report.json).
+    Run(run::RunArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -82,6 +89,7 @@ pub fn run(target: ReplayTarget) -> anyhow::Result<()> {
         ReplayTarget::Laser(a) => laser(a),
         ReplayTarget::Imu(a) => imu(a),
         ReplayTarget::Can(a) => can::run(a),
+        ReplayTarget::Run(a) => run::run(a),
     }
 }
 

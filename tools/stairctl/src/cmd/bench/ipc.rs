@@ -66,7 +66,7 @@ pub(super) fn bare_services<T: Message>(
         .max_publishers(q.max_publishers)
         .max_subscribers(q.max_subscribers)
         .max_nodes(q.max_nodes)
-        .subscriber_max_buffer_size(q.subscriber_buffer)
+        .subscriber_max_buffer_size(q.subscriber_buffer.max(q.recorder_buffer))
         .history_size(q.history)
         .open_or_create()
         .map_err(|e| anyhow::anyhow!("{}: {e:?}", topic.name))?;

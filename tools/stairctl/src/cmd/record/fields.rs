@@ -17,6 +17,15 @@ use shm_types::*;
 pub trait Field {
     fn json(&self) -> Value;
     fn schema(&self) -> Value;
+    /// Set the value from its JSON, the inverse of [`Field::json`] (`stairctl replay run` reads
+    /// recorded messages back). Floats come back bit for bit (serde_json's `float_roundtrip`),
+    /// `null` as NaN. A field written as an expression (a text buffer, histogram bytes) is not
+    /// read back and stays as it was.
+    fn read(&mut self, v: &Value) -> Result<(), String>;
+}
+
+fn expected(kind: &str, v: &Value) -> String {
+    format!("expected {kind}, found {v}")
 }
 
 macro_rules! scalars {
@@ -28,10 +37,37 @@ macro_rules! scalars {
             fn schema(&self) -> Value {
                 json!({ "type": $kind })
             }
+            fn read(&mut self, v: &Value) -> Result<(), String> {
+                *self = <$t as ReadScalar>::read_scalar(v)
+                    .ok_or_else(|| expected(concat!("a ", stringify!($t)), v))?;
+                Ok(())
+            }
         })*
     };
 }
 scalars!(u8 => "integer", u16 => "integer", u32 => "integer", u64 => "integer", i32 => "integer");
+
+macro_rules! read_unsigned {
+    ($($t:ty),*) => {
+        $(impl ReadScalar for $t {
+            fn read_scalar(v: &Value) -> Option<Self> {
+                v.as_u64().and_then(|x| x.try_into().ok())
+            }
+        })*
+    };
+}
+
+/// An integer from JSON, range-checked.
+trait ReadScalar: Sized {
+    fn read_scalar(v: &Value) -> Option<Self>;
+}
+read_unsigned!(u8, u16, u32, u64);
+
+impl ReadScalar for i32 {
+    fn read_scalar(v: &Value) -> Option<Self> {
+        v.as_i64().and_then(|x| x.try_into().ok())
+    }
+}
 
 macro_rules! floats {
     ($($t:ty),*) => {
@@ -42,6 +78,13 @@ macro_rules! floats {
             }
             fn schema(&self) -> Value {
                 json!({ "type": ["number", "null"] })
+            }
+            fn read(&mut self, v: &Value) -> Result<(), String> {
+                *self = match v {
+                    Value::Null => <$t>::NAN,
+                    _ => v.as_f64().ok_or_else(|| expected("a number", v))? as $t,
+                };
+                Ok(())
             }
         })*
     };
@@ -57,6 +100,14 @@ impl<T: Field, const N: usize> Field for [T; N] {
         let items = self.first().map(Field::schema).unwrap_or_else(|| json!({}));
         json!({ "type": "array", "items": items, "minItems": N, "maxItems": N })
     }
+    fn read(&mut self, v: &Value) -> Result<(), String> {
+        let items = v.as_array().filter(|a| a.len() == N);
+        let items = items.ok_or_else(|| expected(&format!("an array of {N}"), v))?;
+        for (i, (x, item)) in self.iter_mut().zip(items).enumerate() {
+            x.read(item).map_err(|e| format!("[{i}]: {e}"))?;
+        }
+        Ok(())
+    }
 }
 
 impl<T: Field + ?Sized> Field for &T {
@@ -66,6 +117,9 @@ impl<T: Field + ?Sized> Field for &T {
     fn schema(&self) -> Value {
         (**self).schema()
     }
+    fn read(&mut self, _: &Value) -> Result<(), String> {
+        Err("a borrowed value is not read back".into())
+    }
 }
 
 impl Field for FixedName {
@@ -74,6 +128,10 @@ impl Field for FixedName {
     }
     fn schema(&self) -> Value {
         json!({ "type": "string" })
+    }
+    fn read(&mut self, v: &Value) -> Result<(), String> {
+        *self = FixedName::new(v.as_str().ok_or_else(|| expected("a string", v))?);
+        Ok(())
     }
 }
 
@@ -86,6 +144,9 @@ impl Field for Base64<'_> {
     }
     fn schema(&self) -> Value {
         json!({ "type": "string", "contentEncoding": "base64" })
+    }
+    fn read(&mut self, _: &Value) -> Result<(), String> {
+        Err("histogram bytes are not read back".into())
     }
 }
 
@@ -100,6 +161,9 @@ impl Field for Text<'_> {
     fn schema(&self) -> Value {
         json!({ "type": "string" })
     }
+    fn read(&mut self, _: &Value) -> Result<(), String> {
+        Err("a text buffer is not read back".into())
+    }
 }
 
 /// One-byte (or one-word) codes: their number, as the processes compare them.
@@ -111,6 +175,9 @@ macro_rules! newtypes {
             }
             fn schema(&self) -> Value {
                 self.0.schema()
+            }
+            fn read(&mut self, v: &Value) -> Result<(), String> {
+                self.0.read(v)
             }
         })*
     };
@@ -135,6 +202,17 @@ macro_rules! pick {
     };
 }
 
+/// Read one field of an object back; a field written as an expression is not.
+macro_rules! read_field {
+    ($m:ident, $f:ident) => {
+        $f.read($m.get(stringify!($f)).unwrap_or(&Value::Null))
+            .map_err(|e| format!("{}: {e}", stringify!($f)))?;
+    };
+    ($m:ident, $f:ident => $e:expr) => {
+        let _ = $f;
+    };
+}
+
 /// `objects!(Type { field, field => expr, ... } skip { _reserved }, ...)`: the struct as a JSON
 /// object of its fields. The pattern is exhaustive, so every field is either written or skipped
 /// by name.
@@ -152,6 +230,12 @@ macro_rules! objects {
                 let mut m = Map::new();
                 $(m.insert(stringify!($f).into(), pick!($f $(=> $e)?).schema());)*
                 json!({ "type": "object", "properties": Value::Object(m) })
+            }
+            fn read(&mut self, v: &Value) -> Result<(), String> {
+                let $t { $($f,)* $($($s: _,)*)? } = self;
+                let m = v.as_object().ok_or_else(|| expected("an object", v))?;
+                $(read_field!(m, $f $(=> $e)?);)*
+                Ok(())
             }
         })*
     };
@@ -178,7 +262,8 @@ objects! {
     VisionEdges { heading_rad, heading_var_rad2, merit, d_ratio, edges, status, reason }
         skip { _reserved };
     AttitudeEstimate {
-        q_jpl, gyro_bias_rad_s, rates_rad_s, covariance, heading_rad, pitch_rad, roll_rad, status
+        q_jpl, gyro_bias_rad_s, rates_rad_s, covariance, heading_rad, pitch_rad, roll_rad, status,
+        gyro_samples
     } skip { _reserved };
     TrackCommand { left_m_s, right_m_s, arm_angle_rad, mode, phase } skip { _reserved };
     DrivePermit { valid_until_ns, epoch, granted } skip { _reserved };
@@ -258,6 +343,45 @@ mod tests {
         assert_eq!(l.json()["encoded"], "AQID");
         l.encoded_len = u32::MAX; // corrupt: clamped to the buffer, not a panic
         assert_eq!(l.json()["encoded"].as_str().unwrap().len(), 8192 / 3 * 4 + 4);
+    }
+
+    #[test]
+    fn messages_read_back_bit_for_bit() {
+        let mut a = AttitudeEstimate::zeroed();
+        a.q_jpl = [0.1, -0.2, 1.0 / 3.0, 0.9];
+        a.covariance[7] = 1.234_567_890_123_456_7e-9;
+        a.heading_rad = std::f64::consts::PI / 7.0;
+        a.pitch_rad = f64::NAN;
+        a.status = EstimatorStatus::DEGRADED;
+        let text = serde_json::to_string(&a.json()).unwrap();
+        let mut back = AttitudeEstimate::zeroed();
+        back.read(&serde_json::from_str(&text).unwrap()).unwrap();
+        assert_eq!(back.q_jpl.map(f64::to_bits), a.q_jpl.map(f64::to_bits));
+        assert_eq!(back.covariance[7].to_bits(), a.covariance[7].to_bits());
+        assert_eq!(back.heading_rad.to_bits(), a.heading_rad.to_bits());
+        assert!(back.pitch_rad.is_nan());
+        assert_eq!(back.status, a.status);
+
+        let mut scan = LaserScan::zeroed();
+        scan.ranges_mm[5] = 4321;
+        scan.start_angle_rad = -1.570_796_4;
+        let mut back = LaserScan::zeroed();
+        back.read(&scan.json()).unwrap();
+        assert_eq!(back.ranges_mm, scan.ranges_mm);
+        assert_eq!(back.start_angle_rad.to_bits(), scan.start_angle_rad.to_bits());
+    }
+
+    #[test]
+    fn a_malformed_message_is_refused_with_the_field_that_is_wrong() {
+        let mut g = GyroSample::default();
+        let err = g
+            .read(&json!({ "rates_rad_s": [1.0, 2.0], "board_seq": 1, "flags": 0 }))
+            .unwrap_err();
+        assert!(err.starts_with("rates_rad_s: expected an array of 3"), "{err}");
+        let err = g
+            .read(&json!({ "rates_rad_s": [1.0, 2.0, 3.0], "board_seq": -1, "flags": 0 }))
+            .unwrap_err();
+        assert!(err.starts_with("board_seq: expected a u"), "{err}");
     }
 
     #[test]

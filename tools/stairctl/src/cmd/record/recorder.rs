@@ -184,7 +184,7 @@ impl TopicVisitor for Subscribe<'_> {
                 .push((topic.name, "no codec for its message type".into()));
             return Ok(());
         };
-        let sub = match self.rt.subscriber(topic, None) {
+        let sub = match self.rt.recorder_subscriber(topic) {
             Ok(s) => s,
             Err(e) => {
                 self.not_recorded.push((topic.name, e.to_string()));
