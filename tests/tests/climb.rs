@@ -194,7 +194,41 @@ fn a_clean_climb_completes_within_the_latency_targets_and_writes_its_artifacts()
         "shared memory left behind: {:?}",
         c.leftovers
     );
+    replay_reproduces_the_climb(&c);
     let _ = std::fs::remove_dir_all(&c.dir);
+}
+
+/// Eval and replay run the deployed stack: the climb's recording, fed through the processes'
+/// own tasks outside the processes (`stairctl replay run`, stair_eval's third runner), gives
+/// back every laser observation, estimate and track command the processes published, bit for bit.
+fn replay_reproduces_the_climb(c: &Climb) {
+    let out = c.dir.join("replay");
+    let run = std::process::Command::new(binary("stairctl"))
+        .args(["replay", "run", "--json", "--out"])
+        .arg(&out)
+        .arg(c.dir.join("recording.mcap"))
+        .output()
+        .expect("stairctl replay run");
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let report: Value = serde_json::from_slice(&run.stdout).expect("the replay report");
+    let outputs = report["outputs"].as_array().expect("outputs");
+    assert_eq!(outputs.len(), 3, "{report}");
+    for o in outputs {
+        let compared = o["compared"].as_u64().unwrap_or(0);
+        assert!(compared > 50, "{o}");
+        assert_eq!(
+            o["recorded"].as_u64(),
+            Some(compared),
+            "every recorded sample compared: {o}"
+        );
+        assert_eq!(o["identical"].as_u64(), Some(compared), "{o}");
+        assert_eq!(o["max_abs_diff"].as_f64(), Some(0.0), "{o}");
+    }
+    for (topic, s) in report["inputs"].as_object().expect("inputs") {
+        assert_eq!(s["lost"], 0, "the recorder lost {topic} samples: {s}");
+    }
+    assert_eq!(report["inputs_not_held"], 0, "{report}");
+    assert!(out.join("replay.mcap").metadata().is_ok_and(|m| m.len() > 0));
 }
 
 /// The hot chain's processes: killing one stops the command stream, so the gate (or, for the

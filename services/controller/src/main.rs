@@ -78,6 +78,15 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
         Ok(())
     };
 
+    let take_observations = |task: &mut ControllerTask| -> anyhow::Result<()> {
+        while let Some(w) = laser.receive()? {
+            task.on_laser(&w, w.header());
+        }
+        while let Some(e) = vision.receive()? {
+            task.on_vision(&e, e.header());
+        }
+        Ok(())
+    };
     rt.run(&[&lifecycle, &attitude, &laser, &vision], &[], |wake| {
         match wake {
             Wake::Data(i) if i.is(&lifecycle) => {
@@ -86,6 +95,9 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                 task.set_active(active);
             }
             Wake::Data(i) if i.is(&attitude) => {
+                // Observations queued first: one published before a step's time is then always
+                // held before the step, however the wake-ups batched (as a replay holds it).
+                take_observations(&mut task)?;
                 while let Some(a) = attitude.receive()? {
                     if !task.on_attitude(&a, a.header()) {
                         rt.telemetry().count("attitude_unusable", 1);
@@ -98,17 +110,9 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                     publish(&p)?;
                 }
             }
-            Wake::Data(i) if i.is(&laser) => {
-                while let Some(w) = laser.receive()? {
-                    task.on_laser(&w, w.header());
-                }
-            }
-            Wake::Data(i) if i.is(&vision) => {
-                while let Some(e) = vision.receive()? {
-                    task.on_vision(&e, e.header());
-                }
-            }
+            Wake::Data(i) if i.is(&laser) || i.is(&vision) => take_observations(&mut task)?,
             Wake::Deadline(i) if i.is(&attitude) => {
+                take_observations(&mut task)?;
                 rt.telemetry().count("attitude_silent", 1);
                 publish(&task.on_attitude_silent(clock::monotonic_ns()))?;
             }

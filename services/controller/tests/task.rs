@@ -190,7 +190,7 @@ fn an_observation_is_seen_from_the_step_it_is_due_at_whatever_its_arrival() {
         ..common::params()
     };
     let lag_ns = (params.inputs.align_observations_s * 1e9).round() as u64;
-    assert!(lag_ns > MS, "the lag spans a hop");
+    assert!(lag_ns > 0 && lag_ns < 35 * MS);
     let mut pitched = estimate(EstimatorStatus::OK, 0.0);
     pitched.pitch_rad = 30f64.to_radians();
     // `after_steps`: 0 before the next step, 1 after it, 2 after the one after.
@@ -203,8 +203,8 @@ fn an_observation_is_seen_from_the_step_it_is_due_at_whatever_its_arrival() {
             let at = 1_000 * MS + k * 35 * MS;
             let mut e = VisionEdges::zeroed();
             (e.status, e.d_ratio) = (ObservationStatus::OK, 1.0 + 0.01 * k as f64);
-            // Published 1 ms before this step: due only at the next one.
-            let published = at - MS;
+            // Published within the lag before this step: due only at the next one.
+            let published = at - lag_ns / 2;
             let mut h = header(published - 20 * MS);
             h.published_ns = published;
             in_flight.push_back((e, h, after_steps));

@@ -66,6 +66,21 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
     }
     rt.set_state(ProcessState::INACTIVE);
 
+    let take_others = |task: &mut EstimatorTask| -> anyhow::Result<()> {
+        while let Some(s) = tilt.receive()? {
+            task.on_tilt(&s, s.header());
+        }
+        while let Some(fb) = motor.receive()? {
+            task.on_motor_feedback(&fb, fb.header());
+        }
+        while let Some(w) = laser.receive()? {
+            task.on_laser(&w, w.header());
+        }
+        while let Some(e) = vision.receive()? {
+            task.on_vision(&e, e.header());
+        }
+        Ok(())
+    };
     let inputs: [&dyn Input; 6] = [&lifecycle, &gyro, &tilt, &laser, &vision, &motor];
     rt.run(&inputs, &[], |wake| {
         match wake {
@@ -75,6 +90,10 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                 task.set_active(active);
             }
             Wake::Data(i) if i.is(&gyro) => {
+                // Whatever else is queued first: an input published before a gyro sample's time
+                // is then always held before that sample is taken, however the wake-ups batched,
+                // so it is applied where a replay applies it.
+                take_others(&mut task)?;
                 while let Some(sample) = gyro.receive()? {
                     match task.on_gyro(&sample, sample.header()) {
                         Ok(Some(out)) => {
@@ -88,27 +107,15 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                     }
                 }
             }
-            Wake::Data(i) if i.is(&tilt) => {
-                while let Some(s) = tilt.receive()? {
-                    task.on_tilt(&s, s.header());
-                }
-            }
-            Wake::Data(i) if i.is(&motor) => {
-                while let Some(fb) = motor.receive()? {
-                    task.on_motor_feedback(&fb, fb.header());
-                }
-            }
-            Wake::Data(i) if i.is(&laser) => {
-                while let Some(w) = laser.receive()? {
-                    task.on_laser(&w, w.header());
-                }
-            }
-            Wake::Data(i) if i.is(&vision) => {
-                while let Some(e) = vision.receive()? {
-                    task.on_vision(&e, e.header());
-                }
+            Wake::Data(i)
+                if [&tilt as &dyn Input, &motor, &laser, &vision]
+                    .iter()
+                    .any(|x| i.is(*x)) =>
+            {
+                take_others(&mut task)?;
             }
             Wake::Deadline(i) if i.is(&gyro) => {
+                take_others(&mut task)?;
                 let now = clock::monotonic_ns();
                 rt.telemetry().count("gyro_silent", 1);
                 if let Some(msg) = task.on_gyro_silent(now) {

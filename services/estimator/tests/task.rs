@@ -162,7 +162,7 @@ fn faulty_samples_are_refused_with_their_reason() {
         0,
         "nothing is refused before it is applied"
     );
-    let _ = task.on_gyro(&gyro(0.0), &header(6 * MS));
+    let _ = task.on_gyro(&gyro(0.0), &header(3 * MS));
     assert_eq!(task.held(), 3, "none is due yet");
     let _ = task.on_gyro(&gyro(0.0), &header(5 * MS + align_ns(&p)));
     assert_eq!(task.held(), 0);
@@ -177,10 +177,12 @@ fn align_ns(p: &estimator::EstimatorParams) -> u64 {
 #[test]
 fn inputs_are_applied_at_the_gyro_sample_they_are_due_at_whatever_their_arrival() {
     // The same inputs, one run with each tilt and heading handed over as soon as it is published,
-    // one with each handed over a gyro sample later (a slower hop): the same estimates.
+    // one with each handed over after the next gyro sample (a slower hop, or a wake-up that took
+    // the gyro first): the same estimates.
     let p = common::params();
     let period_ns = (1e9 / robot().sensors.gyro.rate_hz) as u64;
-    assert!(align_ns(&p) > period_ns / 2, "the lag spans a hop");
+    let lag_ns = align_ns(&p);
+    assert!(lag_ns > 0 && lag_ns < period_ns);
     let run = |late: bool| {
         let mut task = EstimatorTask::new(&p, &robot(), None, 0);
         task.set_active(true);
@@ -188,9 +190,9 @@ fn inputs_are_applied_at_the_gyro_sample_they_are_due_at_whatever_their_arrival(
         let mut queue: Vec<(u64, Header)> = Vec::new();
         for k in 1..=800u64 {
             let t = k * period_ns;
-            // Published a fraction of a period before this sample, at a time of its own.
+            // Published within the lag before this sample: due only at the next one.
             if k % 12 == 0 {
-                let h = header(t - period_ns / 3);
+                let h = header(t - lag_ns / 2);
                 if late {
                     queue.push((k, h))
                 } else {
@@ -203,7 +205,7 @@ fn inputs_are_applied_at_the_gyro_sample_they_are_due_at_whatever_their_arrival(
                     task.on_laser(&walls(0.05), &h);
                 }
             } else if k % 12 == 0 {
-                task.on_laser(&walls(0.05), &header(t - period_ns / 3));
+                task.on_laser(&walls(0.05), &header(t - lag_ns / 2));
             }
             let g = gyro(1e-4 * ((k % 5) as f64 - 2.0));
             if let Ok(Some(o)) = task.on_gyro(&g, &header(t)) {

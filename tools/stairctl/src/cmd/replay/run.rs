@@ -444,3 +444,82 @@ fn write_mcap(recording: &[u8], replayed: &Replayed, path: &Path) -> anyhow::Res
     writer.finish()?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn any_json() -> impl Strategy<Value = Value> {
+        let leaf = prop_oneof![
+            Just(Value::Null),
+            any::<bool>().prop_map(Value::Bool),
+            any::<i64>().prop_map(|n| json!(n)),
+            any::<f64>().prop_map(|x| json!(x)),
+            "[a-z_]{0,8}".prop_map(Value::String),
+        ];
+        leaf.prop_recursive(3, 64, 8, |inner| {
+            prop_oneof![
+                prop::collection::vec(inner.clone(), 0..8).prop_map(Value::Array),
+                prop::collection::btree_map("[a-z_]{1,12}", inner, 0..8)
+                    .prop_map(|m| Value::Object(m.into_iter().collect())),
+            ]
+        })
+    }
+
+    use serde_json::json;
+
+    proptest! {
+        /// A recording is outside input: whatever JSON a message holds, decoding it answers
+        /// (a sample or the reason it is not one) and never panics.
+        #[test]
+        fn any_json_decodes_or_is_refused(v in any_json()) {
+            for topic in [
+                topics::LASER_SCAN.name, topics::GYRO.name, topics::TILT.name,
+                topics::MOTOR_FEEDBACK.name, topics::LASER_WALLS.name, topics::VISION_EDGES.name,
+                topics::ATTITUDE.name, topics::TRACK_COMMAND.name,
+            ] {
+                let (_, decode) = decoder(topic).expect("a decoder per replayed topic");
+                let _ = decode(&v);
+            }
+        }
+
+        #[test]
+        fn any_bytes_are_read_or_refused(bytes in prop::collection::vec(any::<u8>(), 0..512)) {
+            let _ = read_recording(&bytes);
+        }
+    }
+
+    #[test]
+    fn a_message_with_a_wrong_field_is_refused_by_name() {
+        let (_, decode) = decoder(topics::GYRO.name).unwrap();
+        let v = json!({ "header": { "seq": 1, "acquired_ns": 2, "published_ns": 3, "origin_ns": 2,
+            "source": 9, "flags": 0 }, "rates_rad_s": [0.1, 0.2, 0.3], "board_seq": 1, "flags": 0 });
+        let r = decode(&v).expect("a gyro sample");
+        assert_eq!((r.header.seq, r.header.published_ns), (1, 3));
+        let mut bad = v.clone();
+        bad["rates_rad_s"] = json!([0.1, "x", 0.3]);
+        assert!(decode(&bad).unwrap_err().contains("rates_rad_s"));
+        let mut bad = v;
+        bad["header"]["seq"] = json!(-1);
+        assert!(decode(&bad).unwrap_err().starts_with("header: seq"));
+    }
+
+    #[test]
+    fn differences_are_found_field_by_field() {
+        let a = json!({ "x": 1.0, "v": [1.0, 2.0], "header": { "seq": 1 } });
+        let mut worst = (0.0, String::new());
+        diff(
+            &a,
+            &json!({ "x": 1.0, "v": [1.0, 2.0], "header": { "seq": 2 } }),
+            "",
+            &mut worst,
+        );
+        assert!(worst.1.is_empty(), "headers are not compared: {worst:?}");
+        diff(&a, &json!({ "x": 1.0, "v": [1.0, 2.5] }), "", &mut worst);
+        assert_eq!(worst, (0.5, ".v[1]".to_string()));
+        let mut worst = (0.0, String::new());
+        diff(&a, &json!({ "x": null, "v": [1.0, 2.0] }), "", &mut worst);
+        assert_eq!(worst.0, f64::INFINITY);
+    }
+}
