@@ -60,10 +60,10 @@ fn still(
     for k in 1..=n {
         let t = from_ns + k * period_ns;
         if k % (62_500_000 / period_ns).max(1) == 0 {
-            let _ = task.on_tilt(&level_tilt(), &header(t));
+            task.on_tilt(&level_tilt(), &header(t));
         }
         if k % (200_000_000 / period_ns).max(1) == 0 {
-            let _ = task.on_laser(&walls(heading_rad), &header(t));
+            task.on_laser(&walls(heading_rad), &header(t));
         }
         // A real gyro's noise: a gyro that repeats one value is taken for a frozen one.
         let mut g = gyro(0.0);

@@ -31,20 +31,21 @@ use stair_config::robot::RobotModel;
 use crate::run::Profile;
 
 /// One recorded message: a task's input, or an output of a replayed task.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub enum Message {
-    Scan(LaserScan),
+    /// Boxed, as the estimate: 736 and 408 bytes, the rest 48 or less.
+    Scan(Box<LaserScan>),
     Gyro(GyroSample),
     Tilt(TiltSample),
     MotorFeedback(MotorFeedback),
     Walls(LaserWalls),
     Edges(VisionEdges),
-    Attitude(AttitudeEstimate),
+    Attitude(Box<AttitudeEstimate>),
     Tracks(TrackCommand),
 }
 
 /// A recorded message with its header.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Recorded {
     pub header: Header,
     pub message: Message,
@@ -161,7 +162,7 @@ pub fn replay(
                     out.attitudes
                         .push((stamped(out.attitudes.len(), h.acquired_ns, h.acquired_ns), a));
                 }
-                estimates.push_back((*h, *a));
+                estimates.push_back((*h, **a));
             }
             Message::Tracks(c) => {
                 let now = h.acquired_ns;

@@ -128,7 +128,9 @@ fn decoded<T: ShmMessage + Field>(v: &Value, wrap: fn(T) -> Message) -> Result<R
 /// The topic's decoder, with the topic's name as shm_types spells it.
 fn decoder(topic: &str) -> Option<(&'static str, Decode)> {
     let table: [(&str, Decode); 8] = [
-        (topics::LASER_SCAN.name, |v| decoded(v, Message::Scan)),
+        (topics::LASER_SCAN.name, |v| {
+            decoded(v, |s| Message::Scan(Box::new(s)))
+        }),
         (topics::GYRO.name, |v| decoded(v, Message::Gyro)),
         (topics::TILT.name, |v| decoded(v, Message::Tilt)),
         (topics::MOTOR_FEEDBACK.name, |v| {
@@ -136,7 +138,9 @@ fn decoder(topic: &str) -> Option<(&'static str, Decode)> {
         }),
         (topics::LASER_WALLS.name, |v| decoded(v, Message::Walls)),
         (topics::VISION_EDGES.name, |v| decoded(v, Message::Edges)),
-        (topics::ATTITUDE.name, |v| decoded(v, Message::Attitude)),
+        (topics::ATTITUDE.name, |v| {
+            decoded(v, |a| Message::Attitude(Box::new(a)))
+        }),
         (topics::TRACK_COMMAND.name, |v| decoded(v, Message::Tracks)),
     ];
     table.into_iter().find(|(name, _)| *name == topic)
@@ -234,7 +238,7 @@ fn compare<T: Field>(topic: &'static str, recorded: &[(Header, T)], replayed: &[
         }
         c.max_abs_diff = c.max_abs_diff.max(worst.0);
         if c.first_difference.is_none() {
-            let pointer = worst.1.replace('.', "/").replace('[', "/").replace(']', "");
+            let pointer = worst.1.replace(['.', '['], "/").replace(']', "");
             c.first_difference = Some(Difference {
                 acquired_ns: h.acquired_ns,
                 field: worst.1.trim_start_matches('.').to_string(),
@@ -292,7 +296,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             compare(
                 topics::ATTITUDE.name,
                 &outputs(&recorded, |m| match m {
-                    Message::Attitude(a) => Some(*a),
+                    Message::Attitude(a) => Some(**a),
                     _ => None,
                 }),
                 &replayed.attitudes,
