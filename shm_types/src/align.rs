@@ -5,13 +5,14 @@
 //! moment they arrive, their effect would depend on the scheduler: a wall observation received
 //! just before a step or just after it gives two different commands, and no recording can say
 //! which happened. So a task applies such an input at a time its header fixes, its publish time
-//! plus a lag longer than a hop takes, at the first of its own ticks at or after that time. The
-//! process, the simulator's fast mode and `stairctl replay run` then apply every input at the same
-//! point, and a replay of a recording reproduces the robot bit for bit.
+//! plus a small margin, at the first of its own ticks at or after that time, and its process takes
+//! every queued input before each tick. The process, the simulator's fast mode and `stairctl
+//! replay run` then apply every input at the same point, and a replay of a recording reproduces
+//! the robot bit for bit.
 //!
-//! An input that arrives after its time has already passed (a hop slower than the lag: the machine
-//! stalled) is applied at once and reported late: the one case where the robot and a replay can
-//! part, and the count says how often it happened.
+//! An input that arrives after its time has already passed (delivered later than its stamp by
+//! more than the margin) is applied at once and reported late: the one case where the robot and a
+//! replay can part, and the count says how often it happened.
 
 use crate::Header;
 

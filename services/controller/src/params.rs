@@ -148,9 +148,9 @@ pub struct InputLimits {
     pub hold_last_command_s: f64,
     /// Laser and vision observations are seen from their publish time plus this lag, at the first
     /// step at or after it, not from when they happen to arrive: so the process, the simulator's
-    /// fast mode and a replay step on the same observations (`shm_types::align`). Longer than a
-    /// hop takes on a healthy machine; an observation slower than this is taken at once and
-    /// counted `input_late`.
+    /// fast mode and a replay step on the same observations (`shm_types::align`). The loop takes
+    /// every queued observation before each step, so this only covers a sample delivered later
+    /// than its publish stamp; one later than that is taken at once and counted `input_late`.
     pub align_observations_s: f64,
 }
 

@@ -44,8 +44,9 @@ pub struct ProcessParams {
     /// Tilt readings, drive reports and headings are applied at their publish time plus this lag,
     /// before the first gyro sample acquired at or after it, not when they happen to arrive: so
     /// the process, the simulator's fast mode and a replay apply each at the same gyro sample
-    /// (`shm_types::align`). Longer than a hop takes on a healthy machine (p99.9 under 1 ms); an
-    /// input slower than this is applied at once and counted `input_late`.
+    /// (`shm_types::align`). The loop takes every queued input before each gyro sample, so this
+    /// only covers a sample delivered later than its publish stamp; one later than that is applied
+    /// at once and counted `input_late`.
     pub align_inputs_s: f64,
 }
 

@@ -73,7 +73,7 @@ pub struct EstimatorTask {
 /// What an input published before the first gyro sample is counted under.
 pub const BEFORE_START: &str = "input_before_start";
 
-/// Room for the inputs of one alignment lag and then some: at 4 ms, one drive report, one tilt
+/// Room for the inputs of one alignment margin and then some: a drive report, a tilt
 /// and a heading or two are held at a time.
 const HELD_INPUTS: usize = 32;
 
