@@ -33,6 +33,18 @@ pub enum AbortReason {
     PitchTooSteep,
 }
 
+impl AbortReason {
+    /// How the reason is reported (`stairctl eval`, logs).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::ApproachTimeout => "approach_timeout",
+            Self::MountTimeout => "mount_timeout",
+            Self::ClimbTimeout => "climb_timeout",
+            Self::PitchTooSteep => "pitch_too_steep",
+        }
+    }
+}
+
 /// Where in the climb the robot is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {

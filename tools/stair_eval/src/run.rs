@@ -95,6 +95,8 @@ pub struct ClimbSummary {
     pub duration_s: f64,
     /// The controller's phase when the climb ended (`done` on a completed climb).
     pub controller_phase: &'static str,
+    /// Why the controller gave up, if it did (`mount_timeout`: it could not get onto the flight).
+    pub abort_reason: Option<&'static str>,
     pub pipeline: PipelineStats,
     /// The estimator against the truth (see [`EstimatorAccuracy`]; `None` without a filter):
     /// RMS and max |error| of its body-plane heading over the ascent interval, deg.
@@ -126,6 +128,10 @@ impl ClimbSummary {
             max_abs_heading_deg: r.max_abs_heading_deg,
             duration_s: r.duration_s,
             controller_phase: stack.controller().phase().name(),
+            abort_reason: match stack.controller().phase() {
+                controller::Phase::Aborted(why) => Some(why.name()),
+                _ => None,
+            },
             pipeline: stack.stats(),
             estimator_heading_rms_deg: accuracy.heading_rms_deg,
             estimator_heading_max_abs_deg: accuracy.heading_max_abs_deg,

@@ -209,3 +209,58 @@ fn eval_takes_a_scenario_file_and_refuses_a_bad_one_with_its_key() {
     let out = stairctl(&["eval", "--runs", "1", "--scenario", bad.to_str().unwrap()], &[]);
     failed(&out, 3, "staircase.rise_m");
 }
+
+#[test]
+fn eval_sweeps_a_directory_of_scenarios_and_names_why_a_climb_was_given_up() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/scenarios");
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["short_flight.toml", "sweep/too_high_riser.toml"] {
+        let text = std::fs::read_to_string(src.join(name)).unwrap();
+        let base = src.join("paper_staircase.toml");
+        let text = text
+            .replace(
+                "\"../paper_staircase.toml\"",
+                &format!("{:?}", base.display().to_string()),
+            )
+            .replace(
+                "\"paper_staircase.toml\"",
+                &format!("{:?}", base.display().to_string()),
+            );
+        std::fs::write(dir.path().join(Path::new(name).file_name().unwrap()), text).unwrap();
+    }
+    let out = stairctl(
+        &[
+            "eval",
+            "--runs",
+            "1",
+            "--json",
+            "--scenarios",
+            dir.path().to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let s = v["scenarios"].as_array().expect("scenarios");
+    assert_eq!(s.len(), 2, "{v}");
+    assert_eq!(s[0]["scenario"], "short_flight");
+    assert_eq!(s[0]["paper"]["climbs"][0]["outcome"], "ReachedTop", "{v}");
+    // A riser the arms cannot get the robot over: the sequencer gives up and says why.
+    let refused = &s[1]["paper"]["climbs"][0];
+    assert_eq!(refused["completed"], false, "{refused}");
+    assert!(refused["abort_reason"].is_string(), "{refused}");
+    assert_eq!(v["overall"]["paper"]["runs"], 2);
+    assert_eq!(v["overall"]["paper"]["completed_fraction"], 0.5);
+    // A bad file in the directory is refused with its name and key.
+    std::fs::write(dir.path().join("zz_bad.toml"), "[staircase]\nrise_m = -0.2\n").unwrap();
+    let out = stairctl(
+        &["eval", "--runs", "1", "--scenarios", dir.path().to_str().unwrap()],
+        &[],
+    );
+    failed(&out, 3, "zz_bad.toml");
+}

@@ -1,5 +1,6 @@
 //! `stairctl check-config [--config DIR]`: load every project file (the process set's, the
-//! algorithms' and each profile's overlays of them) and report what is wrong.
+//! algorithms' and each profile's overlays of them, and every simulator scenario under
+//! `scenarios/`, the sweep's included) and report what is wrong.
 
 use std::path::{Path, PathBuf};
 
@@ -61,12 +62,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         }
     }
+    for path in scenario_files(&dir.path("scenarios")) {
+        report(
+            &path,
+            stair_config::load::<stairsim::scenario::Scenario>(&path).map(drop),
+        );
+    }
     if failed > 0 {
         return Err(crate::exit::config_refused(format!(
             "{failed} configuration file(s) refused"
         )));
     }
     Ok(())
+}
+
+/// Every `*.toml` under `dir` and its subdirectories, sorted.
+fn scenario_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files = Vec::new();
+    let mut dirs = vec![dir.to_path_buf()];
+    while let Some(d) = dirs.pop() {
+        for entry in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = entry.path();
+            if p.is_dir() {
+                dirs.push(p);
+            } else if p.extension().is_some_and(|x| x == "toml") {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    files
 }
 
 /// Load one file as its type, keeping only the verdict.

@@ -1,5 +1,5 @@
 //! `stairctl eval [--runs N] [--algorithm paper|baseline|beyond] [--compare] [--seed S]
-//! [--scenario FILE] [--json]`: seeded climbs of the calibrated staircase (by default
+//! [--scenario FILE | --scenarios DIR] [--json]`: seeded climbs of the calibrated staircase (by default
 //! config/scenarios/paper_staircase.toml) with the perception, estimator and controller processes'
 //! own tasks in the simulator's fast mode (tools/stair_eval), each algorithm the profile `stairctl
 //! climb --algorithm` runs, scored as the paper's Table 1.
@@ -11,10 +11,16 @@
 //! (means over the runs), the estimator's error RMS over the ascent (`estimator_heading_rms_deg`,
 //! `estimator_pitch_rms_deg`, `estimator_roll_rms_deg`, each also `_worst_`) and `climbs` (the
 //! same per climb, plus outcome and pipeline counters).
+//!
+//! `--scenarios DIR` climbs every scenario file of DIR on the same seeds: `--json` prints
+//! `scenarios` (per file: `scenario` and a key per algorithm, as above) and `overall` (each
+//! algorithm over every climb of every scenario).
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+use anyhow::Context;
 
 use stair_eval::{Algorithm, AlgorithmSummary, ClimbSummary, Setup, table1};
 
@@ -40,8 +46,12 @@ pub struct Args {
     jobs: u64,
     /// Scenario file (default: the simulator's, config/scenarios/paper_staircase.toml), checked
     /// like any configuration file.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "scenarios")]
     scenario: Option<PathBuf>,
+    /// Every scenario file in this directory (config/scenarios/sweep/: staircases the simulator was
+    /// not calibrated on), each on the same seeds, scored one by one and all together.
+    #[arg(long)]
+    scenarios: Option<PathBuf>,
     /// Configuration directory (default: $STAIR_CONFIG_DIR, else the nearest config/).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -63,6 +73,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         vec![args.algorithm]
     };
     let seeds = args.seed..args.seed + args.runs;
+    if let Some(dir) = &args.scenarios {
+        return sweep(&args, setup, dir, &algorithms, seeds);
+    }
     let start = Instant::now();
     let mut results = BTreeMap::new();
     for &a in &algorithms {
@@ -86,6 +99,100 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.jobs,
         if args.jobs == 1 { "" } else { "s" }
     );
+    Ok(())
+}
+
+/// One scenario of a sweep: its file's name and each algorithm's climbs on it.
+#[derive(Debug, serde::Serialize)]
+struct ScenarioResult {
+    scenario: String,
+    #[serde(flatten)]
+    algorithms: BTreeMap<&'static str, AlgorithmSummary>,
+}
+
+/// `--scenarios DIR`: every `*.toml` of DIR (sorted), loaded and checked like any configuration
+/// file (file, key, reason), climbed on the same seeds; then all climbs of each algorithm together.
+fn sweep(
+    args: &Args,
+    mut setup: Setup,
+    dir: &Path,
+    algorithms: &[Algorithm],
+    seeds: std::ops::Range<u64>,
+) -> anyhow::Result<()> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    anyhow::ensure!(!files.is_empty(), "{}: no scenario files (*.toml)", dir.display());
+    let mut results = Vec::new();
+    let mut all: BTreeMap<Algorithm, Vec<ClimbSummary>> = BTreeMap::new();
+    for file in &files {
+        setup.scenario = stair_config::load(file)?;
+        let mut by_algorithm = BTreeMap::new();
+        for &a in algorithms {
+            let s = setup.evaluate(a, seeds.clone(), args.jobs as usize)?;
+            all.entry(a).or_default().extend(s.climbs.iter().cloned());
+            by_algorithm.insert(a.name(), s);
+        }
+        let name = file
+            .file_stem()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned();
+        results.push(ScenarioResult {
+            scenario: name,
+            algorithms: by_algorithm,
+        });
+    }
+    let overall: BTreeMap<&str, AlgorithmSummary> = all
+        .into_iter()
+        .map(|(a, climbs)| (a.name(), AlgorithmSummary::new(a, climbs)))
+        .collect();
+    if args.json {
+        let v = serde_json::json!({ "scenarios": results, "overall": overall });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    println!(
+        "{:<24} {:<9} {:>9} {:>7} {:>7} {:>8}  not completed (seed: outcome, why)",
+        "scenario", "algorithm", "completed", "V_eff", "th_RMS", "ln_RMS"
+    );
+    let line = |name: &str, s: &AlgorithmSummary| {
+        let failed: Vec<String> = s
+            .climbs
+            .iter()
+            .filter(|c| !c.completed)
+            .map(|c| {
+                format!(
+                    "{}: {:?}{}",
+                    c.seed,
+                    c.outcome,
+                    c.abort_reason.map(|r| format!(", {r}")).unwrap_or_default()
+                )
+            })
+            .collect();
+        println!(
+            "{name:<24} {:<9} {:>8.0}% {:>7} {:>7} {:>8}  {}",
+            s.algorithm.name(),
+            100.0 * s.completed_fraction,
+            opt(s.v_eff_cm_s, 1),
+            opt(s.theta_rms_deg, 2),
+            opt(s.ln_dl_dr_rms, 3),
+            failed.join("; ")
+        );
+    };
+    for r in &results {
+        for s in r.algorithms.values() {
+            line(&r.scenario, s);
+        }
+    }
+    for s in overall.values() {
+        let mut s = s.clone();
+        s.climbs.retain(|_| false);
+        line(&format!("all {} scenarios", results.len()), &s);
+    }
     Ok(())
 }
 
