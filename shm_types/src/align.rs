@@ -40,6 +40,9 @@ impl NotHeld {
 pub struct HeldInputs<T: Copy, const N: usize> {
     slots: [Option<(u64, T, Header)>; N],
     lag_ns: u64,
+    /// The task's newest tick (its last gyro sample, its last step): an input due by then
+    /// arrived late.
+    ticked_ns: u64,
 }
 
 impl<T: Copy, const N: usize> HeldInputs<T, N> {
@@ -48,20 +51,21 @@ impl<T: Copy, const N: usize> HeldInputs<T, N> {
         Self {
             slots: [None; N],
             lag_ns,
+            ticked_ns: 0,
         }
     }
 
     /// When an input with this header is due.
-    pub fn due_ns(&self, header: &Header) -> u64 {
+    fn due_ns(&self, header: &Header) -> u64 {
         header.published_ns.saturating_add(self.lag_ns)
     }
 
-    /// Hold `input` until it is due. `applied_until_ns` is the task's newest tick (its last gyro
-    /// sample, its last step): an input due at or before it arrived late and is handed back to be
-    /// applied at once, as is one that finds every slot taken.
-    pub fn hold(&mut self, input: T, header: &Header, applied_until_ns: u64) -> Result<(), NotHeld> {
+    /// Hold `input` until it is due. One due at or before the newest tick ([`Self::take_due`]'s
+    /// time) arrived late and is handed back to be applied at once, as is one that finds every
+    /// slot taken.
+    pub fn hold(&mut self, input: T, header: &Header) -> Result<(), NotHeld> {
         let due = self.due_ns(header);
-        if due <= applied_until_ns {
+        if due <= self.ticked_ns {
             return Err(NotHeld::Late);
         }
         let slot = self.slots.iter_mut().find(|s| s.is_none()).ok_or(NotHeld::Full)?;
@@ -70,8 +74,10 @@ impl<T: Copy, const N: usize> HeldInputs<T, N> {
     }
 
     /// The held input due first at or before `now_ns` (ties: the earlier publisher's sequence
-    /// order, then the source), taken out. Call until `None` before each tick.
+    /// order, then the source), taken out. Call until `None` at each tick; `now_ns` is then the
+    /// newest tick.
     pub fn take_due(&mut self, now_ns: u64) -> Option<(T, Header)> {
+        self.ticked_ns = self.ticked_ns.max(now_ns);
         let key = |s: &(u64, T, Header)| (s.0, s.2.published_ns, s.2.source.0, s.2.seq);
         let first = self
             .slots
@@ -79,11 +85,6 @@ impl<T: Copy, const N: usize> HeldInputs<T, N> {
             .filter(|s| s.as_ref().is_some_and(|s| s.0 <= now_ns))
             .min_by_key(|s| s.as_ref().map(key))?;
         first.take().map(|(_, input, header)| (input, header))
-    }
-
-    /// Forget every held input (a reset).
-    pub fn clear(&mut self) {
-        self.slots = [None; N];
     }
 
     pub fn len(&self) -> usize {
@@ -143,9 +144,9 @@ mod tests {
     #[test]
     fn inputs_come_out_in_due_order_whatever_order_they_arrived_in() {
         let mut held: HeldInputs<char, 4> = HeldInputs::new(100);
-        held.hold('b', &published(2_000, 1), 0).unwrap();
-        held.hold('a', &published(1_000, 2), 0).unwrap();
-        held.hold('c', &published(2_000, 3), 0).unwrap();
+        held.hold('b', &published(2_000, 1)).unwrap();
+        held.hold('a', &published(1_000, 2)).unwrap();
+        held.hold('c', &published(2_000, 3)).unwrap();
         assert_eq!(held.take_due(1_099), None, "not due before publish + lag");
         assert_eq!(held.take_due(1_100).map(|x| x.0), Some('a'));
         assert_eq!(held.take_due(1_100), None);
@@ -157,11 +158,12 @@ mod tests {
     #[test]
     fn a_late_input_and_a_full_buffer_are_handed_back() {
         let mut held: HeldInputs<u8, 1> = HeldInputs::new(100);
-        assert_eq!(held.hold(1, &published(1_000, 1), 1_100), Err(NotHeld::Late));
-        held.hold(2, &published(1_000, 1), 1_099).unwrap();
-        assert_eq!(held.hold(3, &published(1_001, 1), 0), Err(NotHeld::Full));
+        assert_eq!(held.take_due(1_099), None, "a tick at 1099");
+        held.hold(2, &published(1_000, 1)).unwrap();
+        assert_eq!(held.hold(3, &published(1_001, 1)), Err(NotHeld::Full));
         assert_eq!(held.len(), 1);
-        held.clear();
+        assert_eq!(held.take_due(1_100).map(|x| x.0), Some(2), "a tick at 1100");
+        assert_eq!(held.hold(1, &published(1_000, 1)), Err(NotHeld::Late));
         assert!(held.is_empty());
     }
 

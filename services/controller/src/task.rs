@@ -86,8 +86,6 @@ pub struct ControllerTask {
     centre_max_age_s: f64,
     /// Observations waiting for the step they are due at (`shm_types::align`).
     held: HeldInputs<Held, HELD_OBSERVATIONS>,
-    /// The last step's time: an observation due by then has arrived late.
-    last_step_ns: u64,
     not_held: Tally,
 }
 
@@ -109,7 +107,6 @@ impl ControllerTask {
             wall_ahead: None,
             centre_max_age_s: params.centering.max_age_s,
             held: HeldInputs::new((params.inputs.align_observations_s * 1e9).round() as u64),
-            last_step_ns: 0,
             not_held: Tally::default(),
         })
     }
@@ -201,14 +198,13 @@ impl ControllerTask {
     }
 
     fn take(&mut self, held: Held, header: &Header) {
-        if let Err(why) = self.held.hold(held, header, self.last_step_ns) {
+        if let Err(why) = self.held.hold(held, header) {
             self.not_held.add(why.name());
             self.apply(held, header);
         }
     }
 
     fn apply_due(&mut self, now_ns: u64) {
-        self.last_step_ns = self.last_step_ns.max(now_ns);
         while let Some((held, header)) = self.held.take_due(now_ns) {
             self.apply(held, &header);
         }

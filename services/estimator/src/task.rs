@@ -60,8 +60,6 @@ pub struct EstimatorTask {
     start: Start,
     /// Inputs waiting for the gyro sample they are due at (`shm_types::align`).
     held: HeldInputs<Held, HELD_INPUTS>,
-    /// The newest gyro sample's time (or coasting's): an input due by then has arrived late.
-    applied_until_ns: u64,
     refused: Tally,
     not_held: Tally,
     /// Gyro samples taken, and the first one's publish time (inputs published before it are
@@ -111,7 +109,6 @@ impl EstimatorTask {
             generation: checkpoint.map_or(0, |c| c.generation),
             start,
             held: HeldInputs::new((params.process.align_inputs_s * 1e9).round() as u64),
-            applied_until_ns: 0,
             refused: Tally::default(),
             not_held: Tally::default(),
             gyro_samples: 0,
@@ -246,7 +243,7 @@ impl EstimatorTask {
             self.not_held.add(BEFORE_START);
             return;
         }
-        if let Err(why) = self.held.hold(input, header, self.applied_until_ns) {
+        if let Err(why) = self.held.hold(input, header) {
             self.not_held.add(why.name());
             self.apply(input, header);
         }
@@ -254,7 +251,6 @@ impl EstimatorTask {
 
     /// Every held input due by `now_ns`, in due order.
     fn apply_due(&mut self, now_ns: u64) {
-        self.applied_until_ns = self.applied_until_ns.max(now_ns);
         while let Some((input, header)) = self.held.take_due(now_ns) {
             self.apply(input, &header);
         }

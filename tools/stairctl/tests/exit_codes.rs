@@ -50,6 +50,17 @@ fn failed(out: &Output, code: i32, what: &str) -> String {
     err
 }
 
+/// A command that succeeded (exit 0), its stdout as JSON.
+fn succeeded_json(out: &Output) -> serde_json::Value {
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 #[test]
 fn an_unknown_flag_is_a_usage_error() {
     let out = stairctl(&["status", "--bogus"], &[]);
@@ -191,13 +202,7 @@ fn eval_takes_a_scenario_file_and_refuses_a_bad_one_with_its_key() {
         ],
         &[],
     );
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = succeeded_json(&out);
     assert_eq!(v["paper"]["climbs"][0]["outcome"], "ReachedTop", "{v}");
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("steep.toml");
@@ -239,13 +244,7 @@ fn eval_sweeps_a_directory_of_scenarios_and_names_why_a_climb_was_given_up() {
         ],
         &[],
     );
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = succeeded_json(&out);
     let s = v["scenarios"].as_array().expect("scenarios");
     assert_eq!(s.len(), 2, "{v}");
     assert_eq!(s[0]["scenario"], "short_flight");
