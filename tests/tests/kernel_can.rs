@@ -47,7 +47,7 @@ fn acq_can_enables_the_drives_over_the_kernel_and_stamps_gyro_samples_with_the_k
         "the drives never followed the command: {:?}",
         devices.motors()
     );
-    let (n, hz, worst_ns, _) = rig.gyro_rate(scaled(Duration::from_secs(2)));
+    let (n, hz, worst_ns, _) = rig.gyro_rate(window(Duration::from_secs(2)));
     println!(
         "figure: gyro over {interface}: {n} samples, {hz:.1} Hz (nominal {:.0}), publish - kernel stamp at most {:.2} ms",
         gyro_hz(),
@@ -100,7 +100,7 @@ fn link_down_holds_the_tracks_at_zero_degrades_and_recovers_without_a_restart() 
     let degraded = rig.wait_state(ProcessState::DEGRADED, Duration::from_secs(2));
     let stopped = rig.until(Duration::from_secs(2), |_| devices.motors() == [0, 0]);
     let counted = rig.until(Duration::from_secs(2), |r| r.counter("can_link_down") >= 1);
-    std::thread::sleep(scaled(Duration::from_millis(500)));
+    std::thread::sleep(window(Duration::from_millis(500)));
     let still_degraded = rig.state();
     ip_link(&["set", &interface, "up"]);
     let up = Instant::now();
@@ -155,7 +155,7 @@ fn a_missing_interface_is_named_and_retried_until_it_exists_and_a_deleted_one_is
         rig.wait_state(ProcessState::STARTING, Duration::from_secs(5))
             .is_some()
     );
-    std::thread::sleep(scaled(Duration::from_millis(700)));
+    std::thread::sleep(window(Duration::from_millis(700)));
     assert_eq!(rig.state(), Some(ProcessState::STARTING));
     ip_link(&["add", "dev", &interface, "type", "vcan"]);
     ip_link(&["set", &interface, "up"]);
@@ -240,7 +240,7 @@ fn error_frames_bad_lengths_and_foreign_ids_are_counted_and_never_published() {
     rig.drain_gyro();
     cansend(&interface, &format!("{gyro_id:03X}#FFFFFFFFFFFF"));
     let start = Instant::now();
-    while start.elapsed() < scaled(Duration::from_millis(300)) {
+    while start.elapsed() < window(Duration::from_millis(300)) {
         while let Some(s) = rig.gyro.receive().unwrap() {
             assert!((s.rates_rad_s[2] - 2f64.to_radians()).abs() < 1e-3, "{:?}", *s);
         }
@@ -287,7 +287,7 @@ fn a_flood_of_foreign_frames_does_not_starve_the_gyro_samples() {
         rig.wait_state(ProcessState::ACTIVE, Duration::from_secs(10))
             .is_some()
     );
-    let window = scaled(Duration::from_secs(2));
+    let window = window(Duration::from_secs(2));
     let (before, started) = (tx_packets(&interface), Instant::now());
     let (_, quiet_hz, _, _) = rig.gyro_rate(window);
     let quiet_bus_hz = (tx_packets(&interface) - before) as f64 / started.elapsed().as_secs_f64();
@@ -360,9 +360,9 @@ fn a_candump_recording_of_the_bus_keeps_to_the_drive_profile_and_the_gyro_frame(
         rig.until(Duration::from_secs(3), |_| devices.motors()[0] > 0)
             .is_some()
     );
-    std::thread::sleep(scaled(Duration::from_millis(500)));
+    std::thread::sleep(window(Duration::from_millis(500)));
     driver.set(-0.2);
-    std::thread::sleep(scaled(Duration::from_millis(500)));
+    std::thread::sleep(window(Duration::from_millis(500)));
     dump.stop();
 
     let replay = |path: &Path| {

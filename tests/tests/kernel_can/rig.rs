@@ -38,9 +38,18 @@ pub fn slowdown() -> u32 {
         .unwrap_or(1)
 }
 
-/// A host-sized wait, scaled to this machine.
+/// A host-sized timeout, scaled to this machine: it bounds how long a slow guest may take to get
+/// somewhere, and costs nothing when it gets there sooner.
 pub fn scaled(d: Duration) -> Duration {
     d * slowdown()
+}
+
+/// A host-sized measuring or holding window, stretched at most twice. The emulated guest's clock
+/// runs at real speed and the gyro board keeps its rate there (195 Hz of 200 measured under TCG),
+/// so a window's sample count does not shrink with the slowdown; scaling it by 16 spent 150 s of
+/// CI on waiting.
+pub fn window(d: Duration) -> Duration {
+    d * slowdown().min(2)
 }
 
 pub fn robot() -> RobotModel {

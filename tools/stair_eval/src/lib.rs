@@ -81,6 +81,65 @@ impl std::str::FromStr for Algorithm {
 /// The paper's Table 1 (Helmick et al. 2002, section 7): V_eff (cm/s), theta_RMS (deg),
 /// RMS ln(d_L/d_R), for the previous algorithm and the new one.
 pub mod table1 {
+    use crate::AlgorithmSummary;
+
     pub const PREVIOUS: [f64; 3] = [24.0, 8.5, 0.93];
     pub const NEW: [f64; 3] = [48.0, 7.2, 0.64];
+    /// The metrics' names, in the order of the rows above.
+    pub const METRICS: [&str; 3] = ["v_eff_cm_s", "theta_rms_deg", "ln_dl_dr_rms"];
+    /// How close a simulated row must come to the robot's to call the simulator calibrated (issue
+    /// 13): every metric within 25 % of the paper's.
+    pub const TOLERANCE: f64 = 0.25;
+
+    /// One metric of one row: the paper's robot, the simulator, and their ratio.
+    #[derive(Debug, Clone, PartialEq, serde::Serialize)]
+    pub struct Cell {
+        pub metric: &'static str,
+        pub paper: f64,
+        pub simulated: Option<f64>,
+        /// simulated / paper.
+        pub ratio: Option<f64>,
+        /// The ratio within 1 +- `TOLERANCE`; false when the metric has no value (no climb
+        /// completed).
+        pub within_tolerance: bool,
+    }
+
+    /// An algorithm's three Table 1 metrics, in the order of the rows above.
+    pub fn metrics(s: &AlgorithmSummary) -> [Option<f64>; 3] {
+        [s.v_eff_cm_s, s.theta_rms_deg, s.ln_dl_dr_rms]
+    }
+
+    /// The calibration of one Table 1 row: the simulated metrics against the robot's figures.
+    pub fn row(paper: &[f64; 3], values: [Option<f64>; 3]) -> [Cell; 3] {
+        std::array::from_fn(|k| {
+            let ratio = values[k].map(|v| v / paper[k]);
+            Cell {
+                metric: METRICS[k],
+                paper: paper[k],
+                simulated: values[k],
+                ratio,
+                within_tolerance: ratio.is_some_and(|r| (r - 1.0).abs() <= TOLERANCE),
+            }
+        })
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        #[test]
+        fn a_row_is_within_tolerance_only_when_every_metric_is() {
+            let cells = row(&NEW, [Some(53.9), Some(1.05), Some(0.81)]);
+            assert!(cells[0].within_tolerance, "{:?}", cells[0]);
+            assert!((cells[0].ratio.unwrap() - 53.9 / 48.0).abs() < 1e-12);
+            assert!(
+                !cells[1].within_tolerance,
+                "7 times better heading is not calibrated"
+            );
+            assert!(!cells[2].within_tolerance, "0.81 / 0.64 = 1.27");
+            let edge = row(&PREVIOUS, [Some(18.0), Some(8.5 * 1.25), None]);
+            assert!(edge[0].within_tolerance && edge[1].within_tolerance);
+            assert!(!edge[2].within_tolerance && edge[2].ratio.is_none());
+        }
+    }
 }

@@ -10,7 +10,10 @@
 //! `theta_rms_deg`, `ln_dl_dr_rms`, `completed_fraction`, `wall_contacts`, `landing_speed_m_s`
 //! (means over the runs), the estimator's error RMS over the ascent (`estimator_heading_rms_deg`,
 //! `estimator_pitch_rms_deg`, `estimator_roll_rms_deg`, each also `_worst_`) and `climbs` (the
-//! same per climb, plus outcome and pipeline counters).
+//! same per climb, plus outcome and pipeline counters). With `--compare` it also holds
+//! `calibration`: for `baseline` (against the previous algorithm's row) and `paper` (against the
+//! new one's), per metric the robot's figure, the simulated one, their ratio and whether it is
+//! within 25 %.
 //!
 //! `--scenarios DIR` climbs every scenario file of DIR on the same seeds: `--json` prints
 //! `scenarios` (per file: `scenario` and a key per algorithm, as above) and `overall` (each
@@ -83,7 +86,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let elapsed = start.elapsed().as_secs_f64();
     if args.json {
-        let object: BTreeMap<&str, &AlgorithmSummary> = results.iter().map(|(a, s)| (a.name(), s)).collect();
+        let mut object = serde_json::Map::new();
+        for (a, s) in &results {
+            object.insert(a.name().to_string(), serde_json::to_value(s)?);
+        }
+        if args.compare {
+            object.insert(
+                "calibration".to_string(),
+                serde_json::to_value(calibration(&results))?,
+            );
+        }
         println!("{}", serde_json::to_string_pretty(&object)?);
         return Ok(());
     }
@@ -92,6 +104,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if args.compare {
         print_comparison(&results);
+        print_calibration(&results);
     }
     println!(
         "{} climbs in {elapsed:.1} s ({} thread{})",
@@ -245,6 +258,42 @@ fn print_climbs(s: &AlgorithmSummary) {
     println!(
         "est_hd, est_pi, est_ro: the estimator's body-plane heading, pitch and roll error RMS over the ascent"
     );
+    println!();
+}
+
+/// Each Table 1 row against the simulated algorithm that stands for it: the previous algorithm's
+/// row against the baseline, the new one's against the paper profile.
+fn calibration(results: &BTreeMap<Algorithm, AlgorithmSummary>) -> BTreeMap<&'static str, [table1::Cell; 3]> {
+    [
+        (Algorithm::Baseline, &table1::PREVIOUS),
+        (Algorithm::Paper, &table1::NEW),
+    ]
+    .into_iter()
+    .filter_map(|(a, paper)| Some((a.name(), table1::row(paper, table1::metrics(results.get(&a)?)))))
+    .collect()
+}
+
+fn print_calibration(results: &BTreeMap<Algorithm, AlgorithmSummary>) {
+    println!(
+        "Calibration: simulated / robot, each metric within {:.0} % to count",
+        100.0 * table1::TOLERANCE
+    );
+    println!(
+        "{:<10} {:<15} {:>8} {:>10} {:>7}  within",
+        "row", "metric", "robot", "simulated", "ratio"
+    );
+    for (name, cells) in calibration(results) {
+        for c in cells {
+            println!(
+                "{name:<10} {:<15} {:>8} {:>10} {:>7}  {}",
+                c.metric,
+                c.paper,
+                opt(c.simulated, 2),
+                opt(c.ratio, 2),
+                if c.within_tolerance { "yes" } else { "no" }
+            );
+        }
+    }
     println!();
 }
 
