@@ -188,6 +188,48 @@ fn a_profile_overlay_with_a_bad_value_is_refused_by_check_config_with_its_file_a
 }
 
 #[test]
+fn eval_compare_puts_each_table_1_row_beside_its_simulated_algorithm() {
+    let short = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/scenarios/short_flight.toml");
+    let out = stairctl(
+        &[
+            "eval",
+            "--runs",
+            "1",
+            "--compare",
+            "--json",
+            "--scenario",
+            short.to_str().unwrap(),
+        ],
+        &[],
+    );
+    let v = succeeded_json(&out);
+    for (row, algorithm, robot) in [
+        ("baseline", "baseline", [24.0, 8.5, 0.93]),
+        ("paper", "paper", [48.0, 7.2, 0.64]),
+    ] {
+        let cells = v["calibration"][row].as_array().unwrap_or_else(|| panic!("{v}"));
+        assert_eq!(cells.len(), 3, "{v}");
+        for (cell, (key, paper)) in cells.iter().zip(
+            ["v_eff_cm_s", "theta_rms_deg", "ln_dl_dr_rms"]
+                .into_iter()
+                .zip(robot),
+        ) {
+            assert_eq!(cell["metric"], key, "{cell}");
+            assert_eq!(cell["paper"], paper, "{cell}");
+            let simulated = v[algorithm][key].as_f64().unwrap_or_else(|| panic!("{v}"));
+            assert_eq!(cell["simulated"].as_f64(), Some(simulated), "{cell}");
+            let ratio = cell["ratio"].as_f64().unwrap();
+            assert!((ratio - simulated / paper).abs() < 1e-9, "{cell}");
+            assert_eq!(cell["within_tolerance"], (ratio - 1.0).abs() <= 0.25, "{cell}");
+        }
+    }
+    assert!(
+        v["calibration"].get("beyond").is_none(),
+        "beyond has no row of its own: {v}"
+    );
+}
+
+#[test]
 fn eval_takes_a_scenario_file_and_refuses_a_bad_one_with_its_key() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
     let short = src.join("scenarios/short_flight.toml");
