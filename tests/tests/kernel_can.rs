@@ -344,12 +344,22 @@ fn a_flood_of_foreign_frames_does_not_starve_the_gyro_samples() {
 #[test]
 fn a_candump_recording_of_the_bus_keeps_to_the_drive_profile_and_the_gyro_frame() {
     let Some(interface) = can_if() else { return };
-    let mut rig = Rig::start("candump", &interface);
-    let devices = Devices::start(&rig.ns, &interface);
     let log = std::env::temp_dir().join(format!("kernel_can_{}_bus.log", std::process::id()));
     let file = std::fs::File::create(&log).unwrap();
-    // Record from before the start: boot-up, configuration, enabling, motion.
+    // Record from before acq-can and the drives start: boot-up, configuration, enabling, motion.
+    // candump is listening once a marker frame (a foreign id: counted, not a violation) is in its
+    // log; started after them, it once missed acq-can's first SDO request in the slow guest and
+    // the audit rightly flagged the answer as unasked.
     let mut dump = Helper::spawn("candump", &["-L", &interface], Stdio::from(file));
+    let listening = Instant::now();
+    while listening.elapsed() < scaled(Duration::from_secs(1))
+        && !std::fs::read_to_string(&log).is_ok_and(|t| t.contains("7FF#CA"))
+    {
+        cansend(&interface, "7FF#CA");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let mut rig = Rig::start("candump", &interface);
+    let devices = Devices::start(&rig.ns, &interface);
     let driver = Driver::start(&rig.ns);
     assert!(
         rig.wait_state(ProcessState::ACTIVE, Duration::from_secs(10))
