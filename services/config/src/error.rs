@@ -48,8 +48,18 @@ impl ConfigError {
         let inner = e.into_inner();
         let reason = one_line(inner.message());
         // serde_path_to_error already ends the path with an unknown key; a missing key is reported at
-        // the table that lacks it, and its name is in the reason.
-        let key = if path.is_empty() { ".".to_string() } else { path };
+        // the table that lacks it, with its name only in the reason: name it in the key too.
+        let missing = reason
+            .strip_prefix("missing field `")
+            .and_then(|r| r.split('`').next())
+            .filter(|name| !name.is_empty());
+        let root = path.is_empty() || path == ".";
+        let key = match (root, missing) {
+            (true, Some(name)) => name.to_string(),
+            (false, Some(name)) => format!("{path}.{name}"),
+            (true, None) => ".".to_string(),
+            (false, None) => path,
+        };
         Self {
             file: file.to_path_buf(),
             kind: ConfigErrorKind::Schema { key, reason },

@@ -129,7 +129,19 @@ fn missing_key_is_reported() {
     let err = parse::<RobotModel>(Path::new("robot.toml"), &text).unwrap_err();
     let p = problems(&err);
     assert!(p[0].1.contains("missing field `mass_kg`"), "{p:?}");
-    assert_eq!(p[0].0, "body");
+    assert_eq!(p[0].0, "body.mass_kg");
+    // A whole section missing is named as itself, not as the file's root.
+    let full = robot_text();
+    let start = full.find("[body]").expect("robot.toml has [body]");
+    let end = start + full[start..].find("\n[").expect("a section after [body]") + 1;
+    let text = format!("{}{}", &full[..start], &full[end..]);
+    let err = parse::<RobotModel>(Path::new("robot.toml"), &text).unwrap_err();
+    let p = problems(&err);
+    assert_eq!(
+        p[0],
+        ("body".to_string(), "missing field `body`".to_string()),
+        "{p:?}"
+    );
 }
 
 #[test]
