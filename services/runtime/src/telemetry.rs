@@ -8,8 +8,9 @@
 use std::cell::RefCell;
 use std::rc::Rc;
 
+use flate2::{Compress, Compression, FlushCompress, Status};
 use hdrhistogram::Histogram;
-use hdrhistogram::serialization::{Deserializer, Serializer, V2DeflateSerializer};
+use hdrhistogram::serialization::{Deserializer, Serializer, V2DeflateSerializer, V2Serializer};
 use shm_types::{
     FixedName, Heartbeat, LatencyKind, LatencySnapshot, Message, NamedCounter, ProcessState, PublisherLoss,
     ResourceUsage, SourceId,
@@ -64,6 +65,7 @@ pub struct Telemetry {
     pub resources: ResourceUsage,
     /// The event loop thread's allocation count when the loop started (None: not counted).
     loop_allocations_base: Option<u64>,
+    encoder: SnapshotEncoder,
 }
 
 pub type SharedTelemetry = Rc<RefCell<Telemetry>>;
@@ -88,6 +90,7 @@ impl Telemetry {
             oversize_snapshots: 0,
             resources: ResourceUsage::default(),
             loop_allocations_base: None,
+            encoder: SnapshotEncoder::new(),
         }
     }
 
@@ -220,8 +223,6 @@ impl Telemetry {
 
     /// Encode every histogram that has data into `out` (one snapshot each).
     pub fn snapshots(&mut self, taken_ns: u64, mut out: impl FnMut(&LatencySnapshot)) {
-        let mut serializer = V2DeflateSerializer::new();
-        let mut buf = Vec::with_capacity(LatencySnapshot::CAPACITY);
         let mut snapshot = LatencySnapshot::zeroed();
         snapshot.process = self.process;
         snapshot.pid = self.pid;
@@ -229,21 +230,92 @@ impl Telemetry {
         snapshot.taken_ns = taken_ns;
         let mut oversize = 0;
         for c in self.channels.iter().filter(|c| !c.histogram.is_empty()) {
-            buf.clear();
-            if serializer.serialize(&c.histogram, &mut buf).is_err() || buf.len() > LatencySnapshot::CAPACITY
-            {
-                oversize += 1;
-                continue;
-            }
+            let buf = match self.encoder.encode(&c.histogram) {
+                Some(buf) if buf.len() <= LatencySnapshot::CAPACITY => buf,
+                _ => {
+                    oversize += 1;
+                    continue;
+                }
+            };
             snapshot.channel = c.name;
             snapshot.kind = c.kind;
             snapshot.since_ns = c.since_ns;
             snapshot.encoded_len = buf.len() as u32;
-            snapshot.encoded[..buf.len()].copy_from_slice(&buf);
+            snapshot.encoded[..buf.len()].copy_from_slice(buf);
             snapshot.encoded[buf.len()..].fill(0);
             out(&snapshot);
         }
         self.oversize_snapshots += oversize;
+    }
+}
+
+/// hdrhistogram's V2-deflate encoding (the format its `Deserializer` reads) with every buffer and
+/// the deflate state kept from one snapshot to the next.
+///
+/// hdrhistogram's own `V2DeflateSerializer` builds a new zlib encoder per call: about 300 KB of
+/// deflate state (miniz_oxide's dictionary, hash chains and code and output buffers) allocated,
+/// zeroed and freed for every histogram of every snapshot, once a second in every process, the
+/// hot chain's included. Without the locked process's malloc settings (`realtime`: no trim) glibc
+/// handed that memory back at each free and the next snapshot faulted it in again page by page;
+/// with them the allocations and the zeroing remained. Here the same format comes from one
+/// `Compress`, reset between histograms, into buffers that grow once.
+struct SnapshotEncoder {
+    v2: V2Serializer,
+    plain: Vec<u8>,
+    packed: Vec<u8>,
+    deflate: Compress,
+}
+
+impl std::fmt::Debug for SnapshotEncoder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SnapshotEncoder")
+            .field("plain", &self.plain.capacity())
+            .field("packed", &self.packed.capacity())
+            .finish_non_exhaustive()
+    }
+}
+
+/// hdrhistogram's cookie of a V2 histogram compressed with deflate (`0x1c849304 | 0x10`; the
+/// crate keeps it private).
+const V2_DEFLATE_COOKIE: u32 = 0x1c84_9314;
+
+impl SnapshotEncoder {
+    fn new() -> Self {
+        Self {
+            v2: V2Serializer::new(),
+            plain: Vec::new(),
+            packed: Vec::new(),
+            deflate: Compress::new(Compression::default(), true),
+        }
+    }
+
+    /// The encoded histogram, or `None` if it cannot be encoded (never expected).
+    fn encode(&mut self, h: &Histogram<u64>) -> Option<&[u8]> {
+        self.plain.clear();
+        self.v2.serialize(h, &mut self.plain).ok()?;
+        self.packed.clear();
+        self.packed.extend_from_slice(&V2_DEFLATE_COOKIE.to_be_bytes());
+        self.packed.extend_from_slice(&[0; 4]);
+        self.deflate.reset();
+        // Deflate's worst case is a few bytes per 16 KB block over the input; grown once, kept.
+        self.packed.reserve(self.plain.len() + self.plain.len() / 8 + 64);
+        let mut consumed = 0;
+        loop {
+            let before = self.deflate.total_in();
+            let status = self
+                .deflate
+                .compress_vec(&self.plain[consumed..], &mut self.packed, FlushCompress::Finish)
+                .ok()?;
+            consumed += (self.deflate.total_in() - before) as usize;
+            match status {
+                Status::StreamEnd => break,
+                // Out of room: grow and go on (a histogram larger than any before).
+                Status::Ok | Status::BufError => self.packed.reserve(self.packed.capacity().max(64)),
+            }
+        }
+        let len = u32::try_from(self.packed.len() - 8).ok()?;
+        self.packed[4..8].copy_from_slice(&len.to_be_bytes());
+        Some(&self.packed)
     }
 }
 
@@ -270,6 +342,38 @@ pub fn decode_snapshot(s: &LatencySnapshot) -> Result<Histogram<u64>, SnapshotEr
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_kept_encoder_writes_what_hdrhistogram_reads_histogram_after_histogram() {
+        let mut encoder = SnapshotEncoder::new();
+        let mut small = new_histogram();
+        small.record(1_234).unwrap();
+        let mut wide = new_histogram();
+        for i in 0..50_000u64 {
+            wide.record(1 + i * i % 9_000_000_000).unwrap();
+        }
+        // Small, then one that needs more room than any before, then small again: the state is
+        // reset between them and the buffers grow once.
+        let first = encoder.encode(&small).unwrap().to_vec();
+        for h in [&wide, &small, &wide] {
+            let bytes = encoder.encode(h).unwrap();
+            let back: Histogram<u64> = Deserializer::new().deserialize(&mut &bytes[..]).unwrap();
+            assert_eq!(&back, h);
+            // hdrhistogram's own encoder reads the same (both deflate at the default level).
+            let mut theirs = Vec::new();
+            V2DeflateSerializer::new().serialize(h, &mut theirs).unwrap();
+            let theirs: Histogram<u64> = Deserializer::new().deserialize(&mut &theirs[..]).unwrap();
+            assert_eq!(back, theirs);
+        }
+        assert_eq!(
+            encoder.encode(&small).unwrap(),
+            &first[..],
+            "deterministic across resets"
+        );
+        let capacity = encoder.packed.capacity();
+        encoder.encode(&wide).unwrap();
+        assert_eq!(encoder.packed.capacity(), capacity, "no growth once sized");
+    }
 
     #[test]
     fn snapshot_round_trip_preserves_the_distribution() {
