@@ -2,6 +2,8 @@
 //! does once a second. Ours keeps the deflate state and buffers across snapshots; beside it, in the
 //! same run, hdrhistogram's own `V2DeflateSerializer`, new per histogram as the runtime used it
 //! before (a fresh zlib encoder each call). Same format, same bytes on the wire.
+//!
+//! Run: `cargo bench -p stair_runtime --bench snapshot`.
 
 use std::hint::black_box;
 
