@@ -1,7 +1,7 @@
 //! A latency snapshot: every histogram of a process encoded for `system/latency`, as each process
 //! does once a second. Ours keeps the deflate state and buffers across snapshots; beside it, in the
 //! same run, hdrhistogram's own `V2DeflateSerializer`, new per histogram as the runtime used it
-//! before (a fresh zlib encoder each call). Same format, same bytes on the wire.
+//! before (a fresh zlib encoder each call). The same V2 format on the wire.
 //!
 //! Run: `cargo bench -p stair_runtime --bench snapshot`.
 
