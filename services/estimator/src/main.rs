@@ -127,9 +127,7 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
         }
         // Refusals of held inputs happen when they are applied, at a later gyro sample.
         for (reason, n) in task.drain_refused() {
-            for _ in 0..n {
-                rt.telemetry().reject(reason);
-            }
+            rt.telemetry().reject_n(reason, n);
         }
         for (reason, n) in task.drain_not_held() {
             rt.telemetry().count(reason, n);

@@ -196,8 +196,16 @@ impl Telemetry {
 
     /// Count a rejected input under its reason.
     pub fn reject(&mut self, reason: &str) {
-        self.rejected += 1;
-        self.count(reason, 1);
+        self.reject_n(reason, 1);
+    }
+
+    /// `n` inputs refused for the same `reason` at once (a task's drained tally).
+    pub fn reject_n(&mut self, reason: &str, n: u64) {
+        if n == 0 {
+            return;
+        }
+        self.rejected += n;
+        self.count(reason, n);
     }
 
     pub fn heartbeat(&self) -> Heartbeat {
@@ -342,6 +350,24 @@ pub fn decode_snapshot(s: &LatencySnapshot) -> Result<Histogram<u64>, SnapshotEr
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_drained_tally_of_refusals_counts_as_that_many_rejections_under_its_reason() {
+        let mut t = Telemetry::new("estimator", 1);
+        t.reject("tilt_not_finite");
+        t.reject_n("tilt_not_finite", 3);
+        t.reject_n("heading_out_of_range", 0);
+        assert_eq!(t.rejected, 4);
+        assert_eq!(t.counter("tilt_not_finite"), 4);
+        let hb = t.heartbeat();
+        assert_eq!(hb.rejected, 4);
+        assert!(
+            !hb.counters
+                .iter()
+                .any(|c| c.name == FixedName::new("heading_out_of_range")),
+            "no slot spent on a reason that refused nothing"
+        );
+    }
 
     #[test]
     fn the_kept_encoder_writes_what_hdrhistogram_reads_histogram_after_histogram() {
