@@ -299,13 +299,7 @@ fn print_calibration(results: &BTreeMap<Algorithm, AlgorithmSummary>) {
 
 fn print_comparison(results: &BTreeMap<Algorithm, AlgorithmSummary>) {
     let get = |a: Algorithm| results.get(&a);
-    let metric = |s: Option<&AlgorithmSummary>, k: usize| {
-        s.and_then(|s| match k {
-            0 => s.v_eff_cm_s,
-            1 => s.theta_rms_deg,
-            _ => s.ln_dl_dr_rms,
-        })
-    };
+    let metric = |s: Option<&AlgorithmSummary>, k: usize| s.and_then(|s| table1::metrics(s)[k]);
     let (paper, base, beyond) = (
         get(Algorithm::Paper),
         get(Algorithm::Baseline),
