@@ -1,10 +1,11 @@
 //! `stairctl record FILE [--duration-s S] [--camera-every N]`: every topic of the running set into
 //! an MCAP file for Foxglove Studio, until Ctrl-C or the duration.
 
-mod codec;
+pub(crate) mod codec;
 pub(crate) mod fields;
-mod foxglove;
+pub(crate) mod foxglove;
 mod recorder;
+pub(crate) mod taps;
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -12,7 +13,9 @@ use std::time::{Duration, Instant};
 use iceoryx2_bb_posix::signal::SignalHandler;
 
 #[allow(unused_imports)] // the API `stairctl climb` uses
-pub use recorder::{RecordStats, Recorder, TopicStats};
+pub use recorder::{RecordStats, Recorder};
+#[allow(unused_imports)]
+pub use taps::TopicStats;
 
 use super::observe::observer;
 

@@ -29,6 +29,18 @@ pub enum Rejected {
     WrongType,
 }
 
+impl Rejected {
+    /// The name it is counted under.
+    pub fn reason(self) -> &'static str {
+        match self {
+            Self::FrameSize => "frame_size",
+            Self::BeamCount => "beam_count",
+            Self::ScanGeometry => "scan_geometry",
+            Self::WrongType => "wrong_type",
+        }
+    }
+}
+
 /// One MCAP channel of a topic.
 #[derive(Debug, Clone)]
 pub struct View {
