@@ -32,6 +32,9 @@ pub enum Command {
     Chaos(chaos::Args),
     /// Record every topic of the running set into an MCAP file (Foxglove Studio) until Ctrl-C.
     Record(record::Args),
+    /// Serve the running set live to Foxglove (WebSocket): scan, camera, attitude, staircase,
+    /// estimates, commands, heartbeats, logs, latency.
+    View(view::Args),
     /// PNG plots of a climb's run directory: heading, centring, latency.
     Plot(plot::Args),
     /// Shell completions (bash, zsh, fish) and man pages, from this CLI's own definition.
@@ -52,6 +55,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Climb(a) => climb::run(a),
         Command::Chaos(a) => chaos::run(a),
         Command::Record(a) => record::run(a),
+        Command::View(a) => view::run(a),
         Command::Plot(a) => plot::run(a),
         Command::Completions(a) => completions::run(a),
     }
@@ -72,3 +76,4 @@ mod record;
 mod replay;
 mod status;
 mod up;
+mod view;

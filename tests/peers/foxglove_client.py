@@ -1,0 +1,137 @@
+#!/usr/bin/env python3
+"""An independent Foxglove WebSocket client: what a laptop running Foxglove does, without it.
+
+Connects with the `foxglove.sdk.v1` subprotocol, reads the server's channel advertisements,
+subscribes to the topics asked for and decodes every message it receives: protobuf messages
+with the FileDescriptorSet the server advertised (Google's protobuf runtime, no generated code),
+JSON messages as JSON. Prints one JSON line per message:
+
+    {"topic": ..., "schema": ..., "log_time": ns, "message": {...}}
+
+after a line `{"subscribed": [topics]}` each time it subscribes (a test starts publishing after it).
+and exits 0 once it has `--count` messages of every topic, 3 if the time runs out first.
+
+`--malformed N` first sends N malformed client messages (text that is not JSON, JSON with an
+unknown op, a subscription to a channel that does not exist, a binary frame of garbage), to show
+the server refuses them and keeps serving.
+"""
+
+import argparse
+import asyncio
+import base64
+import json
+import struct
+import sys
+
+import websockets
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from google.protobuf.json_format import MessageToDict
+
+SUBPROTOCOL = "foxglove.sdk.v1"
+OP_MESSAGE_DATA = 0x01
+
+
+def protobuf_class(schema_name, schema_b64):
+    fds = descriptor_pb2.FileDescriptorSet.FromString(base64.b64decode(schema_b64))
+    pool = descriptor_pool.DescriptorPool()
+    pending = list(fds.file)
+    # A file can be added only after the files it imports.
+    while pending:
+        added = [f for f in pending if all(pool_has(pool, d) for d in f.dependency)]
+        if not added:
+            raise ValueError(f"unresolvable imports in the schema of {schema_name}")
+        for f in added:
+            pool.Add(f)
+            pending.remove(f)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema_name))
+
+
+def pool_has(pool, name):
+    try:
+        pool.FindFileByName(name)
+        return True
+    except KeyError:
+        return False
+
+
+async def malformed(ws, n):
+    bad = [
+        "this is not json",
+        json.dumps({"op": "noSuchOperation"}),
+        json.dumps({"op": "subscribe", "subscriptions": [{"id": 9999, "channelId": 424242}]}),
+        b"\xff\x00garbage",
+    ]
+    for i in range(n):
+        await ws.send(bad[i % len(bad)])
+
+
+async def run(args):
+    wanted = set(args.topic)
+    got = {t: 0 for t in wanted}
+    channels = {}
+    subscriptions = {}
+    statuses = []
+    async with websockets.connect(args.url, subprotocols=[SUBPROTOCOL], max_size=None) as ws:
+        if ws.subprotocol != SUBPROTOCOL:
+            print(f"server chose subprotocol {ws.subprotocol!r}", file=sys.stderr)
+            return 2
+        await malformed(ws, args.malformed)
+        next_id = 1
+        while any(n < args.count for n in got.values()):
+            msg = await ws.recv()
+            if isinstance(msg, str):
+                m = json.loads(msg)
+                if args.verbose:
+                    print(f"op {m.get('op')}: {msg[:300]}", file=sys.stderr)
+                if m.get("op") == "advertise":
+                    subscribe = []
+                    for ch in m["channels"]:
+                        channels[ch["id"]] = ch
+                        if ch["topic"] in wanted and ch["id"] not in subscriptions.values():
+                            subscriptions[next_id] = ch["id"]
+                            subscribe.append({"id": next_id, "channelId": ch["id"]})
+                            next_id += 1
+                    if subscribe:
+                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": subscribe}))
+                        topics = sorted(channels[c]["topic"] for c in subscriptions.values())
+                        print(json.dumps({"subscribed": topics}), flush=True)
+                elif m.get("op") == "status":
+                    statuses.append(m)
+                    print(json.dumps({"status": m}), flush=True)
+                continue
+            if msg[0] != OP_MESSAGE_DATA:
+                continue
+            sub_id, log_time = struct.unpack_from("<IQ", msg, 1)
+            ch = channels[subscriptions[sub_id]]
+            payload = msg[13:]
+            if ch["encoding"] == "protobuf":
+                cls = ch.setdefault("_class", protobuf_class(ch["schemaName"], ch["schema"]))
+                message = MessageToDict(cls.FromString(payload), preserving_proto_field_name=True)
+            elif ch["encoding"] == "json":
+                message = json.loads(payload)
+            else:
+                continue
+            got[ch["topic"]] += 1
+            print(json.dumps({"topic": ch["topic"], "schema": ch["schemaName"],
+                              "log_time": log_time, "message": message}), flush=True)
+    return 0
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("url")
+    p.add_argument("--topic", action="append", required=True)
+    p.add_argument("--count", type=int, default=3)
+    p.add_argument("--timeout-s", type=float, default=30.0)
+    p.add_argument("--malformed", type=int, default=0)
+    p.add_argument("--verbose", action="store_true", help="the server's text messages on stderr")
+    args = p.parse_args()
+    try:
+        return asyncio.run(asyncio.wait_for(run(args), args.timeout_s))
+    except asyncio.TimeoutError:
+        print("timed out", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,287 @@
+//! `stairctl view` end to end: a real view process in a private iceoryx2 namespace, samples
+//! published from this test, and an independent client (Python `websockets` and Google's
+//! protobuf runtime, `tests/peers/foxglove_client.py`) that subscribes over the Foxglove
+//! WebSocket protocol and decodes what it receives with the schemas the server advertised.
+
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use estimator::quat::JplQuat;
+use serde_json::Value;
+use shm_types::{AttitudeEstimate, FixedName, Heartbeat, LaserScan, Message, ProcessState, topics};
+use stair_config::ConfigDir;
+use stair_config::ipc::{IpcConfig, PREFIX_ENV};
+use stair_config::locate::CONFIG_DIR_ENV;
+use stair_runtime::{Runtime, Stamp, clock};
+
+const STAIRCTL: &str = env!("CARGO_BIN_EXE_stairctl");
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn config_dir() -> ConfigDir {
+    ConfigDir::at(root().join("config"))
+}
+
+/// The view child and the namespace's shared memory, cleaned up whatever the outcome.
+struct Namespace {
+    ipc: IpcConfig,
+    children: Vec<Child>,
+}
+
+impl Drop for Namespace {
+    fn drop(&mut self) {
+        for c in &mut self.children {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        let _ = stair_runtime::iceoryx::remove_prefix_leftovers(&self.ipc.prefix);
+    }
+}
+
+/// The peers must be installed: `pip install -r tests/peers/requirements.txt` (`.ci/run` does).
+fn python_with_peers() -> &'static str {
+    let ok = Command::new("python3")
+        .args(["-c", "import websockets, google.protobuf"])
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(
+        ok,
+        "python3 with websockets and protobuf is needed: pip install -r tests/peers/requirements.txt"
+    );
+    "python3"
+}
+
+fn start_view(ns: &mut Namespace) -> u16 {
+    let mut child = Command::new(STAIRCTL)
+        .args(["view", "--bind", "127.0.0.1:0", "--transform-hz", "1000"])
+        .env(PREFIX_ENV, &ns.ipc.prefix)
+        .env(CONFIG_DIR_ENV, config_dir().root())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    ns.children.push(child);
+    let mut line = String::new();
+    stdout.read_line(&mut line).unwrap();
+    let port = line
+        .strip_prefix("serving ws://127.0.0.1:")
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("no port in {line:?}"));
+    // Its stdout passed on (the summary at the end), so the view never blocks on a full pipe.
+    std::thread::spawn(move || {
+        for l in stdout.lines().map_while(Result::ok) {
+            eprintln!("view: {l}");
+        }
+    });
+    port
+}
+
+fn wait_connected<T: shm_types::Message>(p: &stair_runtime::Publisher<T>) {
+    let end = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < end {
+        p.update_connections().unwrap();
+        if p.connected_subscribers() > 0 {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    panic!("the view never subscribed to {}", p.topic());
+}
+
+fn heartbeat(process: &str, pid: u32, state: ProcessState) -> Heartbeat {
+    Heartbeat {
+        process: FixedName::new(process),
+        pid,
+        state,
+        ..Heartbeat::default()
+    }
+}
+
+/// A scan whose ranges say which beam they are (beam i at 1 + i mm), beam 3 with no echo.
+fn scan() -> LaserScan {
+    let mut s = LaserScan {
+        count: 181,
+        start_angle_rad: -std::f32::consts::FRAC_PI_2,
+        resolution_rad: std::f32::consts::PI / 180.0,
+        max_range_mm: 8000,
+        ..LaserScan::zeroed()
+    };
+    for i in 0..181 {
+        s.ranges_mm[i] = 1000 + i as u16;
+    }
+    s.ranges_mm[3] = LaserScan::NO_ECHO_MM;
+    s
+}
+
+#[test]
+fn a_python_foxglove_client_decodes_the_scan_the_transform_and_the_logs() {
+    let python = python_with_peers();
+    let mut ipc: IpcConfig = config_dir().load("ipc.toml").unwrap();
+    ipc.prefix = format!("t{}view_", std::process::id());
+    let mut ns = Namespace {
+        ipc,
+        children: Vec::new(),
+    };
+    let port = start_view(&mut ns);
+
+    let mut client = Command::new(python)
+        .arg(root().join("tests/peers/foxglove_client.py"))
+        .arg(format!("ws://127.0.0.1:{port}"))
+        .args(["--topic", "sensors/scan/foxglove", "--topic", "transforms"])
+        .args(["--topic", "estimator/attitude", "--topic", "log"])
+        .args(["--count", "3", "--timeout-s", "20", "--malformed", "4"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = client.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for l in BufReader::new(stdout).lines().map_while(Result::ok) {
+            let _ = tx.send(l);
+        }
+    });
+    ns.children.push(client);
+
+    let rt = Runtime::observer("view-test-pub", &ns.ipc).unwrap();
+    let scans = rt.publisher(&topics::LASER_SCAN).unwrap();
+    let attitude = rt.publisher(&topics::ATTITUDE).unwrap();
+    let heartbeats = rt.publisher(&topics::HEARTBEAT).unwrap();
+    wait_connected(&scans);
+    wait_connected(&attitude);
+    wait_connected(&heartbeats);
+    let (yaw, pitch) = (0.3f64, 0.2f64);
+    let q = JplQuat::from_yaw_pitch_roll(yaw, pitch, 0.0);
+    let att = AttitudeEstimate {
+        q_jpl: [q.v.x, q.v.y, q.v.z, q.w],
+        heading_rad: yaw,
+        pitch_rad: pitch,
+        ..AttitudeEstimate::zeroed()
+    };
+    // Publishing starts once the client has subscribed, so it sees the first heartbeat's event.
+    let mut lines = Vec::new();
+    let subscribed = Instant::now() + Duration::from_secs(20);
+    while !lines
+        .iter()
+        .any(|l: &String| l.contains("\"subscribed\"") && l.contains("\"log\""))
+    {
+        assert!(
+            Instant::now() < subscribed,
+            "the client never subscribed: {lines:#?}"
+        );
+        if let Ok(l) = rx.recv_timeout(Duration::from_millis(100)) {
+            lines.push(l);
+        }
+    }
+    let end = Instant::now() + Duration::from_secs(20);
+    let mut i = 0u32;
+    let status = loop {
+        if let Some(s) = ns.children[1].try_wait().unwrap() {
+            break s;
+        }
+        if Instant::now() > end {
+            let got: Vec<String> = rx.try_iter().collect();
+            // SAFETY: kill with our child's pid and a valid signal number.
+            unsafe { libc::kill(ns.children[0].id() as i32, libc::SIGINT) };
+            std::thread::sleep(Duration::from_secs(2));
+            panic!("the client never had its messages; it printed {got:#?}");
+        }
+        let now = clock::monotonic_ns();
+        scans.send(Stamp::sensor(now), &scan()).unwrap();
+        attitude.send(Stamp::sensor(now), &att).unwrap();
+        // The estimator is seen, goes active, then restarts under a new pid: three log events.
+        let (pid, state) = match i / 10 {
+            0 => (100, ProcessState::INACTIVE),
+            1 => (100, ProcessState::ACTIVE),
+            _ => (200, ProcessState::ACTIVE),
+        };
+        heartbeats
+            .send(Stamp::sensor(now), &heartbeat("estimator", pid, state))
+            .unwrap();
+        i += 1;
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(status.success(), "client: {status}");
+    lines.extend(rx.try_iter());
+    let mut by_topic: BTreeMap<String, Vec<Value>> = BTreeMap::new();
+    let mut statuses = 0;
+    for l in &lines {
+        let v: Value = serde_json::from_str(l).unwrap();
+        if v.get("subscribed").is_some() {
+            continue;
+        }
+        if v.get("status").is_some() {
+            statuses += 1;
+            continue;
+        }
+        by_topic
+            .entry(v["topic"].as_str().unwrap().into())
+            .or_default()
+            .push(v);
+    }
+    // The malformed messages were refused with an error status each it could parse as a
+    // request, and the connection kept serving.
+    assert!(statuses >= 1, "no status for the malformed messages: {lines:#?}");
+
+    let s = &by_topic["sensors/scan/foxglove"][0];
+    assert_eq!(s["schema"], "foxglove.LaserScan");
+    let ranges = s["message"]["ranges"].as_array().unwrap();
+    assert_eq!(ranges.len(), 181);
+    assert_eq!(ranges[0].as_f64(), Some(1.0));
+    assert_eq!(ranges[180].as_f64(), Some(1.18));
+    assert_eq!(ranges[3], "Infinity", "no echo is no range");
+    assert_eq!(s["message"]["frame_id"], "laser");
+
+    let tf = &by_topic["transforms"][0];
+    assert_eq!(tf["schema"], "foxglove.FrameTransforms");
+    let body = &tf["message"]["transforms"][0];
+    assert_eq!(
+        (body["parent_frame_id"].as_str(), body["child_frame_id"].as_str()),
+        (Some("stairs"), Some("base_link"))
+    );
+    let r = &body["rotation"];
+    let get = |k: &str| r[k].as_f64().unwrap_or(0.0);
+    let rot = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        get("w"),
+        get("x"),
+        get("y"),
+        get("z"),
+    ));
+    let fwd = rot * nalgebra::Vector3::x();
+    assert!(
+        (fwd.z - pitch.sin()).abs() < 1e-9 && (fwd.y.atan2(fwd.x) - yaw).abs() < 1e-9,
+        "{fwd:?}"
+    );
+    // Foxglove shows wall-clock time: the stamp is this year, not the machine's uptime.
+    let stamp = body["timestamp"].as_str().unwrap();
+    assert!(stamp.starts_with("20") && !stamp.starts_with("1970"), "{stamp}");
+
+    let a = &by_topic["estimator/attitude"][0];
+    assert_eq!(a["schema"], "stair.AttitudeEstimate");
+    assert_eq!(a["message"]["heading_rad"].as_f64(), Some(yaw));
+
+    let logs: Vec<(&str, &str)> = by_topic["log"]
+        .iter()
+        .map(|l| {
+            (
+                l["message"]["level"].as_str().unwrap_or(""),
+                l["message"]["message"].as_str().unwrap(),
+            )
+        })
+        .collect();
+    assert!(logs[0].1.starts_with("seen: pid 100"), "{logs:?}");
+    assert!(logs[1].1 == "inactive -> active", "{logs:?}");
+    assert!(logs[2].1.starts_with("restarted: pid 100 -> 200"), "{logs:?}");
+    // foxglove.Log's levels, by the names protobuf's runtime gives them.
+    assert_eq!(
+        (logs[0].0, logs[1].0, logs[2].0),
+        ("INFO", "INFO", "ERROR"),
+        "{logs:?}"
+    );
+}
