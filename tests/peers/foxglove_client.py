@@ -20,6 +20,7 @@ import argparse
 import asyncio
 import base64
 import json
+import os
 import struct
 import sys
 
@@ -66,7 +67,7 @@ async def malformed(ws, n):
 
 
 async def run(args):
-    wanted = set(args.topic)
+    wanted = set(args.topic or [])
     got = {t: 0 for t in wanted}
     channels = {}
     subscriptions = {}
@@ -77,7 +78,7 @@ async def run(args):
             return 2
         await malformed(ws, args.malformed)
         next_id = 1
-        while any(n < args.count for n in got.values()):
+        while not got or any(n < args.count for n in got.values()):
             msg = await ws.recv()
             if isinstance(msg, str):
                 m = json.loads(msg)
@@ -87,6 +88,9 @@ async def run(args):
                     subscribe = []
                     for ch in m["channels"]:
                         channels[ch["id"]] = ch
+                        if args.all:
+                            wanted.add(ch["topic"])
+                            got.setdefault(ch["topic"], 0)
                         if ch["topic"] in wanted and ch["id"] not in subscriptions.values():
                             subscriptions[next_id] = ch["id"]
                             subscribe.append({"id": next_id, "channelId": ch["id"]})
@@ -112,6 +116,8 @@ async def run(args):
             else:
                 continue
             got[ch["topic"]] += 1
+            if args.quiet:
+                continue
             print(json.dumps({"topic": ch["topic"], "schema": ch["schemaName"],
                               "log_time": log_time, "message": message}), flush=True)
     return 0
@@ -120,12 +126,19 @@ async def run(args):
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("url")
-    p.add_argument("--topic", action="append", required=True)
+    p.add_argument("--topic", action="append")
+    p.add_argument("--all", action="store_true", help="subscribe to every channel advertised")
+    p.add_argument("--quiet", action="store_true", help="decode, but print nothing (a load)")
+    p.add_argument("--core", type=int, help="run on this CPU core only")
     p.add_argument("--count", type=int, default=3)
     p.add_argument("--timeout-s", type=float, default=30.0)
     p.add_argument("--malformed", type=int, default=0)
     p.add_argument("--verbose", action="store_true", help="the server's text messages on stderr")
     args = p.parse_args()
+    if not args.topic and not args.all:
+        p.error("name a --topic, or --all")
+    if args.core is not None:
+        os.sched_setaffinity(0, {args.core})
     try:
         return asyncio.run(asyncio.wait_for(run(args), args.timeout_s))
     except asyncio.TimeoutError:

@@ -43,7 +43,7 @@ impl Drop for Namespace {
     }
 }
 
-/// The peers must be installed: `pip install -r tests/peers/requirements.txt` (`.ci/run` does).
+/// The peers must be installed: `bash tests/peers/setup.sh` (`.ci/run` runs it).
 fn python_with_peers() -> &'static str {
     let ok = Command::new("python3")
         .args(["-c", "import websockets, google.protobuf"])
@@ -51,7 +51,7 @@ fn python_with_peers() -> &'static str {
         .is_ok_and(|s| s.success());
     assert!(
         ok,
-        "python3 with websockets and protobuf is needed: pip install -r tests/peers/requirements.txt"
+        "python3 with websockets and protobuf is needed: bash tests/peers/setup.sh"
     );
     "python3"
 }

@@ -45,6 +45,9 @@ pub struct Args {
     /// scenarios/paper_staircase.toml of the configuration directory).
     #[arg(long)]
     scenario: Option<PathBuf>,
+    /// Pin the view to this core: on a robot, one the hot chain does not use.
+    #[arg(long)]
+    core: Option<usize>,
     /// Stop after this many seconds (default: at Ctrl-C).
     #[arg(long)]
     duration_s: Option<f64>,
@@ -95,6 +98,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.transform_hz
     );
     let stairs = staircase(args.config.as_deref(), args.scenario.as_deref())?;
+    if let Some(core) = args.core {
+        let report = stair_runtime::realtime::apply("view", &[core], 0, false);
+        tracing::info!(?report, "view pinned");
+    }
     let rt = observer(args.config.as_deref(), "view")?;
 
     let ctx = foxglove::Context::new();

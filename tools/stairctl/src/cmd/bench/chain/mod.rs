@@ -62,6 +62,11 @@ pub struct Args {
     /// Leave out bare iceoryx2 and DDS.
     #[arg(long)]
     no_peers: bool,
+    /// Measure each strategy twice, the second time with `stairctl view` serving the chain's
+    /// namespace (pinned to the source core) and a Python Foxglove client subscribed to every
+    /// channel: what a live view costs the hot chain.
+    #[arg(long)]
+    with_view: bool,
     /// Print one JSON object instead of the tables.
     #[arg(long)]
     json: bool,
@@ -103,11 +108,24 @@ pub struct Peers {
     pub dds_absent: Option<String>,
 }
 
+/// One strategy's loop without and with a live view attached (`--with-view`).
+#[derive(Debug, Serialize)]
+pub struct ViewCost {
+    pub without: Percentiles,
+    pub with: Percentiles,
+    /// with / without.
+    pub p50_ratio: f64,
+    pub p99_ratio: f64,
+}
+
 #[derive(Debug, Serialize)]
 pub struct Report {
     #[serde(flatten)]
     pub strategies: BTreeMap<String, ChainResult>,
     pub peers: Peers,
+    /// By strategy, with `--with-view`.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub view: BTreeMap<String, ViewCost>,
     pub setup: serde_json::Value,
 }
 
@@ -125,6 +143,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             dds: None,
             dds_absent: None,
         },
+        view: BTreeMap::new(),
         setup: serde_json::json!({
             "rate_hz": args.rate_hz,
             "count": args.count,
@@ -139,7 +158,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if !args.json {
             eprintln!("chain: {} ...", s.name());
         }
-        let r = run_chain(&dir, &args, *s, k)?;
+        let r = run_chain(&dir, &args, *s, k, false)?;
+        if args.with_view {
+            if !args.json {
+                eprintln!("chain: {} with a live view ...", s.name());
+            }
+            let v = run_chain(&dir, &args, *s, k + STRATEGIES.len(), true)?;
+            report.view.insert(
+                s.name().to_string(),
+                ViewCost {
+                    p50_ratio: v.loop_.p50_us / r.loop_.p50_us,
+                    p99_ratio: v.loop_.p99_us / r.loop_.p99_us,
+                    without: r.loop_,
+                    with: v.loop_,
+                },
+            );
+        }
         report.strategies.insert(s.name().to_string(), r);
     }
     if !args.no_peers {
@@ -239,12 +273,75 @@ impl Seen {
     }
 }
 
-fn run_chain(dir: &ConfigDir, args: &Args, wait: WaitStrategy, k: usize) -> anyhow::Result<ChainResult> {
+/// `stairctl view` in the chain's namespace, on the source core, and a client that takes every
+/// channel it serves; both are the caller's children from then on.
+fn spawn_view(dir: &ConfigDir, args: &Args, prefix: &str, children: &mut Children) -> anyhow::Result<()> {
+    use std::io::BufRead as _;
+    let mut view = Command::new(std::env::current_exe()?)
+        .args([
+            "view",
+            "--bind",
+            "127.0.0.1:0",
+            "--core",
+            &args.source_core.to_string(),
+        ])
+        .arg("--config")
+        .arg(dir.root())
+        .env(stair_config::ipc::PREFIX_ENV, prefix)
+        .stdout(Stdio::piped())
+        .spawn()
+        .context("starting stairctl view")?;
+    let mut out = std::io::BufReader::new(view.stdout.take().context("the view's stdout")?);
+    children.0.push(view);
+    let mut line = String::new();
+    out.read_line(&mut line)?;
+    let url = line
+        .split_whitespace()
+        .nth(1)
+        .filter(|u| u.starts_with("ws://"))
+        .with_context(|| format!("the view did not say where it serves: {line:?}"))?
+        .to_string();
+    std::thread::spawn(move || for _ in out.lines() {});
+    let client = dir.root().join("../tests/peers/foxglove_client.py");
+    let client = Command::new("python3")
+        .arg(&client)
+        .arg(&url)
+        .args([
+            "--all",
+            "--quiet",
+            "--count",
+            "1000000000",
+            "--timeout-s",
+            "100000",
+        ])
+        .args(["--core", &args.source_core.to_string()])
+        .stdout(Stdio::null())
+        .spawn()
+        .with_context(|| {
+            format!(
+                "starting {} (bash tests/peers/setup.sh installs its modules)",
+                client.display()
+            )
+        })?;
+    children.0.push(client);
+    Ok(())
+}
+
+fn run_chain(
+    dir: &ConfigDir,
+    args: &Args,
+    wait: WaitStrategy,
+    k: usize,
+    with_view: bool,
+) -> anyhow::Result<ChainResult> {
     let mut ipc: IpcConfig = dir.load("ipc.toml")?;
     ipc.prefix = format!("bch{}s{k}_", std::process::id());
     let mut children = Children(Vec::new());
     for stage in [Stage::Acq, Stage::Estimator, Stage::Controller, Stage::Source] {
         children.0.push(spawn_stage(dir, args, &ipc.prefix, stage, wait)?);
+    }
+    if with_view {
+        spawn_view(dir, args, &ipc.prefix, &mut children)?;
     }
     let observer = Runtime::observer("bench-chain-observer", &ipc)?;
     let latency = observer.subscriber(&topics::LATENCY, None)?;
@@ -437,5 +534,13 @@ fn print_report(r: &Report) {
         (Some(p), _) => row("Cyclone DDS ddsperf, one-way", p),
         (None, Some(why)) => println!("  Cyclone DDS: {why}"),
         _ => {}
+    }
+    if !r.view.is_empty() {
+        println!("the loop without and with a live view (stairctl view and a client taking every channel)");
+    }
+    for (name, v) in &r.view {
+        row(&format!("{name}, without"), &v.without);
+        row(&format!("{name}, with the view"), &v.with);
+        println!("  {:44} p50 x{:.2}, p99 x{:.2}", "", v.p50_ratio, v.p99_ratio);
     }
 }
