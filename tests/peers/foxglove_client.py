@@ -11,6 +11,8 @@ JSON messages as JSON. Prints one JSON line per message:
 after a line `{"subscribed": [topics]}` each time it subscribes (a test starts publishing after it).
 and exits 0 once it has `--count` messages of every topic, 3 if the time runs out first.
 
+`--stall` subscribes to every channel and then reads nothing (a client on a dead link);
+`--flood N` sends N subscribe requests (repeats and unknown channels) before its own.
 `--malformed N` first sends N malformed client messages (text that is not JSON, JSON with an
 unknown op, a subscription to a channel that does not exist, a binary frame of garbage), to show
 the server refuses them and keeps serving.
@@ -66,16 +68,42 @@ async def malformed(ws, n):
         await ws.send(bad[i % len(bad)])
 
 
+async def flood(ws, n, channel_ids):
+    """n subscribe requests: every channel again and again under new ids, and ids of channels
+    that do not exist."""
+    for i in range(n):
+        channel = channel_ids[i % len(channel_ids)] if i % 2 else 1_000_000 + i
+        await ws.send(json.dumps({"op": "subscribe",
+                                  "subscriptions": [{"id": 100_000 + i, "channelId": channel}]}))
+
+
+async def stall(ws, seconds):
+    """Subscribe to every channel advertised, then never read again: a client on a dead link."""
+    while True:
+        m = json.loads(await ws.recv())
+        if m.get("op") == "advertise":
+            subs = [{"id": i + 1, "channelId": ch["id"]} for i, ch in enumerate(m["channels"])]
+            await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+            print(json.dumps({"subscribed": sorted(ch["topic"] for ch in m["channels"])}), flush=True)
+            break
+    await asyncio.sleep(seconds)
+
+
 async def run(args):
     wanted = set(args.topic or [])
     got = {t: 0 for t in wanted}
     channels = {}
     subscriptions = {}
     statuses = []
-    async with websockets.connect(args.url, subprotocols=[SUBPROTOCOL], max_size=None) as ws:
+    # A small receive queue: a client that stops reading stops the TCP window soon after.
+    async with websockets.connect(args.url, subprotocols=[SUBPROTOCOL], max_size=None,
+                                  max_queue=4) as ws:
         if ws.subprotocol != SUBPROTOCOL:
             print(f"server chose subprotocol {ws.subprotocol!r}", file=sys.stderr)
             return 2
+        if args.stall:
+            await stall(ws, args.timeout_s)
+            return 0
         await malformed(ws, args.malformed)
         next_id = 1
         while not got or any(n < args.count for n in got.values()):
@@ -95,6 +123,9 @@ async def run(args):
                             subscriptions[next_id] = ch["id"]
                             subscribe.append({"id": next_id, "channelId": ch["id"]})
                             next_id += 1
+                    if args.flood:
+                        await flood(ws, args.flood, [ch["id"] for ch in m["channels"]])
+                        args.flood = 0
                     if subscribe:
                         await ws.send(json.dumps({"op": "subscribe", "subscriptions": subscribe}))
                         topics = sorted(channels[c]["topic"] for c in subscriptions.values())
@@ -130,18 +161,24 @@ def main():
     p.add_argument("--all", action="store_true", help="subscribe to every channel advertised")
     p.add_argument("--quiet", action="store_true", help="decode, but print nothing (a load)")
     p.add_argument("--core", type=int, help="run on this CPU core only")
+    p.add_argument("--stall", action="store_true",
+                   help="subscribe to everything, then read nothing until --timeout-s")
+    p.add_argument("--flood", type=int, default=0,
+                   help="first send this many subscribe requests (repeats, unknown channels)")
     p.add_argument("--count", type=int, default=3)
     p.add_argument("--timeout-s", type=float, default=30.0)
     p.add_argument("--malformed", type=int, default=0)
     p.add_argument("--verbose", action="store_true", help="the server's text messages on stderr")
     args = p.parse_args()
-    if not args.topic and not args.all:
+    if not args.topic and not args.all and not args.stall:
         p.error("name a --topic, or --all")
     if args.core is not None:
         os.sched_setaffinity(0, {args.core})
     try:
         return asyncio.run(asyncio.wait_for(run(args), args.timeout_s))
     except asyncio.TimeoutError:
+        if args.stall:
+            return 0
         print("timed out", file=sys.stderr)
         return 3
 

@@ -49,7 +49,20 @@ pub const DEFAULT_LOG: &str = "warn";
 /// stderr is a terminal: under systemd or the supervisor it is a pipe or the journal, where escape
 /// codes are noise. A filter that does not parse is reported in one line and the default used.
 pub fn init_logging() {
+    init_logging_with(tracing_subscriber::layer::Identity::new());
+}
+
+/// [`init_logging`] plus a layer of the caller's, which sees events whatever `STAIR_LOG` lets
+/// through to stderr (give it its own filter: unfiltered, it enables every callsite). `stairctl`
+/// counts with one what its libraries only log (the Foxglove server's refusals).
+pub fn init_logging_with<L>(extra: L)
+where
+    L: tracing_subscriber::Layer<tracing_subscriber::Registry> + Send + Sync + 'static,
+{
     use std::io::IsTerminal;
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    use tracing_subscriber::{Layer, fmt};
     let filter = match std::env::var(LOG_ENV) {
         Ok(text) => tracing_subscriber::EnvFilter::try_new(&text).unwrap_or_else(|e| {
             eprintln!("{LOG_ENV}={text:?} is not a log filter ({e}); logging at {DEFAULT_LOG}");
@@ -57,9 +70,9 @@ pub fn init_logging() {
         }),
         Err(_) => DEFAULT_LOG.into(),
     };
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
+    let stderr = fmt::layer()
         .with_writer(std::io::stderr)
         .with_ansi(std::io::stderr().is_terminal())
-        .try_init();
+        .with_filter(filter);
+    let _ = tracing_subscriber::registry().with(extra).with(stderr).try_init();
 }

@@ -30,7 +30,8 @@ static ALLOC: stair_runtime::CountingAllocator = stair_runtime::CountingAllocato
 
 /// Exit codes: see [`exit`] and the README's table.
 fn main() -> ExitCode {
-    stair_runtime::init_logging();
+    // The Foxglove server's refusals are only logged: `view` counts them from the log.
+    stair_runtime::init_logging_with(cmd::view_server_events());
     let cli: Cli = stair_runtime::cli::parse();
     exit::report(cmd::run(cli.command))
 }

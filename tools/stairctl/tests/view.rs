@@ -56,9 +56,10 @@ fn python_with_peers() -> &'static str {
     "python3"
 }
 
-fn start_view(ns: &mut Namespace) -> u16 {
+fn start_view(ns: &mut Namespace, extra: &[&str]) -> u16 {
     let mut child = Command::new(STAIRCTL)
         .args(["view", "--bind", "127.0.0.1:0", "--transform-hz", "1000"])
+        .args(extra)
         .env(PREFIX_ENV, &ns.ipc.prefix)
         .env(CONFIG_DIR_ENV, config_dir().root())
         .stdout(Stdio::piped())
@@ -129,13 +130,20 @@ fn a_python_foxglove_client_decodes_the_scan_the_transform_and_the_logs() {
         ipc,
         children: Vec::new(),
     };
-    let port = start_view(&mut ns);
+    let port = start_view(&mut ns, &[]);
 
     let mut client = Command::new(python)
         .arg(root().join("tests/peers/foxglove_client.py"))
         .arg(format!("ws://127.0.0.1:{port}"))
         .args(["--topic", "sensors/scan/foxglove", "--topic", "transforms"])
-        .args(["--topic", "estimator/attitude", "--topic", "log"])
+        .args([
+            "--topic",
+            "estimator/attitude",
+            "--topic",
+            "log",
+            "--topic",
+            "view/status",
+        ])
         .args(["--count", "3", "--timeout-s", "20", "--malformed", "4"])
         .stdout(Stdio::piped())
         .spawn()
@@ -278,10 +286,143 @@ fn a_python_foxglove_client_decodes_the_scan_the_transform_and_the_logs() {
     assert!(logs[0].1.starts_with("seen: pid 100"), "{logs:?}");
     assert!(logs[1].1 == "inactive -> active", "{logs:?}");
     assert!(logs[2].1.starts_with("restarted: pid 100 -> 200"), "{logs:?}");
+    // The server refused the four malformed messages, and the view counted them.
+    let status = &by_topic["view/status"].last().unwrap()["message"];
+    assert!(status["client_messages_refused"].as_u64() >= Some(4), "{status}");
+    assert_eq!(status["clients"], 1, "{status}");
+    assert_eq!(status["samples_lost"], 0, "{status}");
+
     // foxglove.Log's levels, by the names protobuf's runtime gives them.
     assert_eq!(
         (logs[0].0, logs[1].0, logs[2].0),
         ("INFO", "INFO", "ERROR"),
         "{logs:?}"
     );
+}
+
+fn rss_kib(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())
+        .unwrap()
+}
+
+fn client(python: &str, port: u16, args: &[&str]) -> Command {
+    let mut c = Command::new(python);
+    c.arg(root().join("tests/peers/foxglove_client.py"))
+        .arg(format!("ws://127.0.0.1:{port}"))
+        .args(args)
+        .stdout(Stdio::piped());
+    c
+}
+
+/// A client on a dead link and a client flooding subscriptions, beside one that reads: the
+/// reader keeps getting scans, the view's memory stays bounded by its backlog, and the refusals
+/// and the full outbox are counted.
+#[test]
+fn a_stalled_client_and_a_subscription_flood_neither_block_nor_grow_the_view() {
+    let python = python_with_peers();
+    let mut ipc: IpcConfig = config_dir().load("ipc.toml").unwrap();
+    ipc.prefix = format!("t{}vslow_", std::process::id());
+    let mut ns = Namespace {
+        ipc,
+        children: Vec::new(),
+    };
+    // Every camera frame served, 64 messages queued per client: at most ~20 MB held for one
+    // stalled client.
+    let port = start_view(&mut ns, &["--camera-every", "1", "--backlog", "64"]);
+    let view_pid = ns.children[0].id();
+
+    let rt = Runtime::observer("view-slow-pub", &ns.ipc).unwrap();
+    let camera = rt.publisher(&topics::CAMERA).unwrap();
+    let scans = rt.publisher(&topics::LASER_SCAN).unwrap();
+    wait_connected(&camera);
+    wait_connected(&scans);
+    let publish = |n: u32| {
+        for i in 0..n {
+            let mut f = camera.loan().unwrap();
+            f.width = 640;
+            f.height = 480;
+            f.frame_number = i;
+            f.pixels.fill(i as u8);
+            let now = clock::monotonic_ns();
+            camera.publish(f, Stamp::sensor(now)).unwrap();
+            scans.send(Stamp::sensor(now), &scan()).unwrap();
+            std::thread::sleep(Duration::from_millis(33));
+        }
+    };
+
+    let mut stalled = client(python, port, &["--stall", "--timeout-s", "120"])
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(stalled.stdout.take().unwrap());
+    ns.children.push(stalled);
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    assert!(line.contains("subscribed"), "{line}");
+    publish(30);
+    let rss_stalled = rss_kib(view_pid);
+
+    // The flood, then a reader: 3 s of scans (about 90) and the view's status.
+    let flooder = client(python, port, &["--topic", "view/status", "--flood", "20000"])
+        .args(["--count", "2", "--timeout-s", "60"])
+        .spawn()
+        .unwrap();
+    ns.children.push(flooder);
+    // The reader's lines go to a file: a pipe nobody drains until the end would stall it too.
+    let dir = tempfile::tempdir().unwrap();
+    let reader_out = dir.path().join("reader.jsonl");
+    let reader = client(
+        python,
+        port,
+        &["--topic", "sensors/scan/foxglove", "--topic", "view/status"],
+    )
+    .args(["--count", "3", "--timeout-s", "60"])
+    .stdout(std::fs::File::create(&reader_out).unwrap())
+    .spawn()
+    .unwrap();
+    ns.children.push(reader);
+    let end = Instant::now() + Duration::from_secs(20);
+    while ns.children[3].try_wait().unwrap().is_none() {
+        assert!(
+            Instant::now() < end,
+            "the reader was starved: {}",
+            std::fs::read_to_string(&reader_out).unwrap()
+        );
+        publish(10);
+    }
+    publish(60);
+    let rss_after = rss_kib(view_pid);
+
+    let status = ns.children.pop().unwrap().wait().unwrap();
+    assert!(status.success(), "reader: {status}");
+    let lines = std::fs::read_to_string(&reader_out).unwrap();
+    let statuses: Vec<Value> = lines
+        .lines()
+        .filter_map(|l| serde_json::from_str::<Value>(l).ok())
+        .filter(|v| v["topic"] == "view/status")
+        .map(|v| v["message"].clone())
+        .collect();
+    let scans_read = lines
+        .lines()
+        .filter(|l| l.contains("\"sensors/scan/foxglove\""))
+        .count();
+    assert!(scans_read >= 3, "{lines}");
+    let last = statuses.last().unwrap();
+    // Half the flood names channels that do not exist: each is refused with an error status,
+    // until more are queued than the flooder's backlog (64) holds, and the server drops the
+    // flooder altogether (it exits on the closed connection instead of finishing its count).
+    assert!(last["client_messages_refused"].as_u64() > Some(64), "{last}");
+    let flooder = ns.children[2].wait().unwrap();
+    assert!(!flooder.success(), "the flooder was served to the end: {flooder}");
+    assert!(last["outbox_full_reports"].as_u64() >= Some(1), "{last}");
+    // Bounded: the stalled client's backlog (64 frames of 300 KB) and the flood leave the view
+    // well under 100 MB more than it held once the stalled client's queue had filled.
+    assert!(
+        rss_after < rss_stalled + 100 * 1024,
+        "the view grew from {rss_stalled} KiB to {rss_after} KiB"
+    );
+    eprintln!("view RSS: {rss_stalled} KiB with a stalled client, {rss_after} KiB after the flood; {last}");
 }

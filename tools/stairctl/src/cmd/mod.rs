@@ -41,6 +41,8 @@ pub enum Command {
     Completions(completions::Args),
 }
 
+pub use view::server_events as view_server_events;
+
 pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::CheckConfig(a) => check_config::run(a),

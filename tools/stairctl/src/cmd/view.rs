@@ -11,6 +11,9 @@
 
 mod convert;
 mod live;
+mod server_counters;
+
+pub use server_counters::layer as server_events;
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -21,7 +24,7 @@ use stair_config::ConfigDir;
 use stair_runtime::clock::monotonic_ns;
 
 use self::convert::{ClockOffset, StairGeometry};
-use self::live::{LiveSink, Pacing};
+use self::live::{LiveSink, Pacing, ViewHealth};
 use super::observe::observer;
 use super::record::taps::Taps;
 
@@ -135,7 +138,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let start = Instant::now();
     while !SignalHandler::termination_requested() && duration.is_none_or(|d| start.elapsed() < d) {
         taps.poll(&mut sink)?;
-        sink.tick(monotonic_ns());
+        let health = ViewHealth {
+            clients: server.client_count(),
+            samples_lost: taps.lost(),
+        };
+        sink.tick(monotonic_ns(), health);
         std::thread::sleep(POLL_PERIOD);
     }
     server.stop().wait_blocking();
@@ -144,8 +151,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("{:<28} {:>9} {:>9} {:>9}", t.topic, t.received, t.written, t.lost);
     }
     println!(
-        "{} logs; {} transforms paced out; rejected {:?}",
-        sink.counters.logs, sink.counters.transforms_skipped, sink.counters.rejected
+        "{} logs; {} transforms paced out; rejected {:?}; {} client messages refused; {} outbox-full reports",
+        sink.counters.logs,
+        sink.counters.transforms_skipped,
+        sink.counters.rejected,
+        server_counters::SERVER.refused(),
+        server_counters::SERVER.outbox_full_reports()
     );
     Ok(())
 }

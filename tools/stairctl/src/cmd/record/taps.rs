@@ -203,6 +203,11 @@ impl<S: Sink + 'static> Taps<S> {
         Ok(n)
     }
 
+    /// Samples lost over every topic so far.
+    pub fn lost(&self) -> u64 {
+        self.taps.iter().map(|t| t.stats().lost).sum()
+    }
+
     pub fn stats(&self) -> Vec<TopicStats> {
         self.taps.iter().map(|t| t.stats().clone()).collect()
     }

@@ -28,6 +28,8 @@ pub const TRANSFORMS_CHANNEL: &str = "transforms";
 pub const SCENE_CHANNEL: &str = "stairs/scene";
 pub const LOG_CHANNEL: &str = "log";
 pub const PERCENTILES_CHANNEL: &str = "system/latency/percentiles";
+/// The view's own health: clients, what the server refused, what the view rejected or lost.
+pub const VIEW_STATUS_CHANNEL: &str = "view/status";
 
 /// How the view paces what it derives.
 #[derive(Debug, Clone, Copy)]
@@ -69,6 +71,7 @@ pub struct LiveSink {
     scene: Channel<SceneUpdate>,
     log: Channel<Log>,
     percentiles: Arc<RawChannel>,
+    status: Arc<RawChannel>,
     last_transform_ns: Option<u64>,
     truth_position: Option<[f64; 3]>,
     processes: BTreeMap<String, Seen>,
@@ -89,6 +92,27 @@ impl std::fmt::Debug for LiveSink {
 /// The scan in Foxglove's type, beside the scan's own JSON (as the MCAP recording names it).
 pub fn scan_channel() -> String {
     format!("{}/foxglove", topics::LASER_SCAN.name)
+}
+
+fn status_schema() -> Schema {
+    let count = json!({ "type": "integer" });
+    let schema = json!({
+        "title": "stair.ViewStatus",
+        "type": "object",
+        "properties": {
+            "clients": count, "client_messages_refused": count, "outbox_full_reports": count,
+            "samples_lost": count, "logs": count, "transforms_paced_out": count,
+            "rejected": { "type": "object", "additionalProperties": count }
+        }
+    });
+    Schema::new("stair.ViewStatus", "jsonschema", schema.to_string().into_bytes())
+}
+
+/// What the view reports of itself each second, beside what it tallies in [`ViewCounters`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ViewHealth {
+    pub clients: usize,
+    pub samples_lost: u64,
 }
 
 fn percentiles_schema() -> Schema {
@@ -135,6 +159,11 @@ impl LiveSink {
                 .channel_builder(PERCENTILES_CHANNEL)
                 .message_encoding("json")
                 .schema(percentiles_schema())
+                .build_raw()?,
+            status: ctx
+                .channel_builder(VIEW_STATUS_CHANNEL)
+                .message_encoding("json")
+                .schema(status_schema())
                 .build_raw()?,
             last_transform_ns: None,
             truth_position: None,
@@ -215,7 +244,7 @@ impl LiveSink {
 
     /// Re-send what a late client needs (the staircase, the latency percentiles); call it from the
     /// loop with the set's monotonic time.
-    pub fn tick(&mut self, now_ns: u64) {
+    pub fn tick(&mut self, now_ns: u64, health: ViewHealth) {
         if self
             .last_summary_ns
             .is_some_and(|t| now_ns.saturating_sub(t) < self.pacing.summary_period_ns)
@@ -230,6 +259,20 @@ impl LiveSink {
                 &convert::staircase_scene(&g, now_ns, &self.clock),
                 self.meta(now_ns),
             );
+        }
+        if self.status.has_sinks() {
+            let server = &super::server_counters::SERVER;
+            let status = json!({
+                "clients": health.clients,
+                "client_messages_refused": server.refused(),
+                "outbox_full_reports": server.outbox_full_reports(),
+                "samples_lost": health.samples_lost,
+                "logs": self.counters.logs,
+                "transforms_paced_out": self.counters.transforms_skipped,
+                "rejected": self.counters.rejected,
+            });
+            self.status
+                .log_with_meta(status.to_string().as_bytes(), self.meta(now_ns));
         }
         if self.percentiles.has_sinks() {
             let histograms = rows(&self.latency.merged());
