@@ -7,7 +7,6 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use base64::Engine;
 use shm_types::{GyroSample, TiltSample, topics};
 use stair_config::ConfigDir;
 use stair_config::ipc::{IpcConfig, PREFIX_ENV};
@@ -145,28 +144,38 @@ fn records_published_samples_until_ctrl_c_and_foxglove_can_read_them() {
     assert_eq!(gyro_row[1..], ["50", "50", "0", "0", "0"], "{stdout}");
 
     let bytes = std::fs::read(&file).unwrap();
-    // The summary (written by `finish`, so Ctrl-C ended the file properly) lists every topic.
+    // The summary (written by `finish`, so Ctrl-C ended the file properly) lists every topic
+    // that carried a message, in its own schema or Foxglove's.
     let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary section");
-    let channels: BTreeMap<&str, &str> = summary
+    let channels: BTreeMap<&str, (&str, &str)> = summary
         .channels
         .values()
         .map(|c| {
             (
                 c.topic.as_str(),
-                c.schema.as_ref().map_or("", |s| s.name.as_str()),
+                (
+                    c.schema.as_ref().map_or("", |s| s.name.as_str()),
+                    c.message_encoding.as_str(),
+                ),
             )
         })
         .collect();
-    assert_eq!(channels["sensors/gyro"], "stair.GyroSample");
-    assert_eq!(channels["sensors/image"], "foxglove.RawImage");
-    assert_eq!(channels["sensors/scan"], "stair.LaserScan");
-    assert_eq!(channels["sensors/scan/foxglove"], "foxglove.LaserScan");
-    assert!(channels.contains_key("sim/truth") && channels.contains_key("system/heartbeat"));
+    assert_eq!(channels["sensors/gyro"], ("stair.GyroSample", "json"));
+    assert_eq!(channels["sensors/tilt"], ("stair.TiltSample", "json"));
+    assert_eq!(channels["sensors/image"], ("foxglove.RawImage", "protobuf"));
+
+    // The offset between the clocks, as a metadata record.
+    let index = summary
+        .metadata_indexes
+        .iter()
+        .find(|i| i.name == "stair.clock")
+        .expect("the stair.clock metadata record");
+    let clock = mcap::read::metadata(&bytes, index).unwrap();
+    let offset: i128 = clock.metadata["unix_minus_monotonic_ns"].parse().unwrap();
 
     let mut by_topic: BTreeMap<String, Vec<mcap::Message>> = BTreeMap::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
-        assert_eq!(m.channel.message_encoding, "json");
         by_topic.entry(m.channel.topic.clone()).or_default().push(m);
     }
     let counts: BTreeMap<&str, usize> = by_topic.iter().map(|(k, v)| (k.as_str(), v.len())).collect();
@@ -188,24 +197,19 @@ fn records_published_samples_until_ctrl_c_and_foxglove_can_read_them() {
                 sent.rates_rad_s
             );
         }
-        assert_eq!(m.log_time, v["header"]["published_ns"].as_u64().unwrap());
-        assert_eq!(m.publish_time, v["header"]["acquired_ns"].as_u64().unwrap());
-        assert_eq!(u64::from(m.sequence), v["header"]["seq"].as_u64().unwrap());
-    }
-    let frames: Vec<serde_json::Value> = by_topic["sensors/image"]
-        .iter()
-        .map(|m| serde_json::from_slice(&m.data).unwrap())
-        .collect();
-    for (f, expected_level) in frames.iter().zip([0u8, 80, 160]) {
-        assert_eq!(
-            (f["width"].as_u64(), f["height"].as_u64()),
-            (Some(640), Some(480))
+        // Wall-clock log times: the monotonic publish stamp moved by the recorded offset.
+        let published = v["header"]["published_ns"].as_u64().unwrap();
+        assert_eq!(i128::from(m.log_time), i128::from(published) + offset);
+        assert!(
+            m.log_time > 1_700_000_000_000_000_000,
+            "a date after 2023: {}",
+            m.log_time
         );
-        assert_eq!(f["encoding"], "mono8");
-        let pixels = base64::engine::general_purpose::STANDARD
-            .decode(f["data"].as_str().unwrap())
-            .unwrap();
-        assert_eq!(pixels.len(), 640 * 480);
-        assert!(pixels.iter().all(|&p| p == expected_level));
+    }
+    for (m, expected_level) in by_topic["sensors/image"].iter().zip([0u8, 80, 160]) {
+        let f = <foxglove::messages::RawImage as foxglove::Decode>::decode(&m.data[..]).unwrap();
+        assert_eq!((f.width, f.height, f.encoding.as_str()), (640, 480, "mono8"));
+        assert_eq!(f.data.len(), 640 * 480);
+        assert!(f.data.iter().all(|&p| p == expected_level));
     }
 }

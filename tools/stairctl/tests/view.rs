@@ -412,9 +412,9 @@ fn a_stalled_client_and_a_subscription_flood_neither_block_nor_grow_the_view() {
     assert!(scans_read >= 3, "{lines}");
     let last = statuses.last().unwrap();
     // Half the flood names channels that do not exist: each is refused with an error status,
-    // until more are queued than the flooder's backlog (64) holds, and the server drops the
+    // until more are queued than the flooder's connection holds, and the server drops the
     // flooder altogether (it exits on the closed connection instead of finishing its count).
-    assert!(last["client_messages_refused"].as_u64() > Some(64), "{last}");
+    assert!(last["client_messages_refused"].as_u64() > Some(16), "{last}");
     let flooder = ns.children[2].wait().unwrap();
     assert!(!flooder.success(), "the flooder was served to the end: {flooder}");
     assert!(last["outbox_full_reports"].as_u64() >= Some(1), "{last}");

@@ -70,6 +70,7 @@ mod climb;
 mod completions;
 mod eval;
 mod fault;
+mod foxglove;
 mod latency;
 mod observe;
 mod plot;

@@ -1,9 +1,8 @@
 //! `stairctl record FILE [--duration-s S] [--camera-every N]`: every topic of the running set into
-//! an MCAP file for Foxglove Studio, until Ctrl-C or the duration.
+//! an MCAP file for Foxglove, until Ctrl-C or the duration: the channels `stairctl view` serves.
 
 pub(crate) mod codec;
 pub(crate) mod fields;
-pub(crate) mod foxglove;
 mod recorder;
 pub(crate) mod taps;
 
@@ -46,7 +45,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // The observer runtime has the termination signals captured (iceoryx2's handler), so Ctrl-C
     // ends this loop and the file gets its summary instead of the process dying mid-chunk.
     let rt = observer(args.config.as_deref(), "record")?;
-    let mut recorder = Recorder::new(&rt, &args.file, args.camera_every)?;
+    // The simulator's default staircase, drawn if the world turns out to be simulated.
+    let stairs = super::foxglove::staircase(args.config.as_deref(), None).ok();
+    let mut recorder = Recorder::new(&rt, &args.file, args.camera_every, stairs)?;
     eprintln!("recording to {} (Ctrl-C to stop)", args.file.display());
     let start = Instant::now();
     while !SignalHandler::termination_requested() && duration.is_none_or(|d| start.elapsed() < d) {

@@ -1,7 +1,7 @@
 //! `stairctl view [--bind ADDR:PORT]`: the running set of this namespace, live in Foxglove.
 //!
-//! An observer like `record`, through the same taps: every topic's own JSON on a channel of its
-//! name, plus Foxglove's types derived from the samples (see [`live`]). The official `foxglove`
+//! An observer like `record`, through the same taps and the same sink: every topic's own JSON on a
+//! channel of its name, plus Foxglove's types derived from the samples (see [`super::foxglove`]). The official `foxglove`
 //! crate serves them over its WebSocket server (`foxglove.sdk.v1`): open Foxglove, "Open
 //! connection", `ws://ADDR:PORT`.
 //!
@@ -9,22 +9,18 @@
 //! nothing. The server keeps at most `--backlog` messages per client and drops the oldest beyond
 //! that; the subscribers overwrite their oldest samples the same way (counted as lost).
 
-mod convert;
-mod live;
 mod server_counters;
 
-pub use server_counters::layer as server_events;
+pub use server_counters::{SERVER, layer as server_events};
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use iceoryx2_bb_posix::signal::SignalHandler;
-use stair_config::ConfigDir;
 use stair_runtime::clock::monotonic_ns;
 
-use self::convert::{ClockOffset, StairGeometry};
-use self::live::{LiveSink, Pacing, ViewHealth};
+use super::foxglove::{ClockOffset, FoxgloveSink, Pacing, ViewHealth, staircase};
 use super::observe::observer;
 use super::record::taps::Taps;
 
@@ -68,26 +64,6 @@ fn split_bind(bind: &str) -> anyhow::Result<(String, u16)> {
     Ok((addr.ip().to_string(), addr.port()))
 }
 
-fn staircase(
-    config: Option<&std::path::Path>,
-    scenario: Option<&std::path::Path>,
-) -> anyhow::Result<StairGeometry> {
-    let s: stairsim::scenario::Scenario = match scenario {
-        Some(p) => stair_config::load(p)?,
-        None => ConfigDir::discover(config)?.load("scenarios/paper_staircase.toml")?,
-    };
-    let p = &s.staircase;
-    Ok(StairGeometry {
-        rise_m: p.rise_m,
-        run_m: p.run_m,
-        width_m: p.width_m,
-        steps: p.steps,
-        landing_depth_m: p.landing_depth_m,
-        approach_length_m: p.approach_length_m,
-        wall_height_m: p.wall_height_m,
-    })
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
     let (host, port) = split_bind(&args.bind)?;
     let duration = match args.duration_s {
@@ -108,16 +84,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let rt = observer(args.config.as_deref(), "view")?;
 
     let ctx = foxglove::Context::new();
-    let unix_ns = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default()
-        .as_nanos();
-    let clock = ClockOffset::new(monotonic_ns(), unix_ns);
+    let clock = ClockOffset::now();
     let pacing = Pacing {
         transform_period_ns: (1e9 / args.transform_hz) as u64,
         summary_period_ns: 1_000_000_000,
     };
-    let mut sink = LiveSink::new(&ctx, clock, pacing, Some(stairs))?;
+    let mut sink = FoxgloveSink::new(&ctx, clock, pacing, Some(stairs))?;
     let mut taps = Taps::new(&rt, &mut sink, args.camera_every)?;
     let server = foxglove::WebSocketServer::new()
         .name("stairctl view")

@@ -136,10 +136,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let mut recorder = if args.no_record {
             None
         } else {
+            // The staircase the simulator climbs, drawn in the recording's 3D panel.
+            let stairs = super::foxglove::staircase(Some(config.root()), args.scenario.as_deref()).ok();
             Some(Recorder::new(
                 &rt,
                 &run_dir.join("recording.mcap"),
                 args.camera_every,
+                stairs,
             )?)
         };
         let injector = Injector::new(&rt)?;

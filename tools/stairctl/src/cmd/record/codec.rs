@@ -1,9 +1,10 @@
-//! How each message type is written to MCAP: the channels ("views") one topic of that type gets,
+//! How each message type is written as JSON: the channels ("views") one topic of that type gets,
 //! and the JSON of one sample on each.
 //!
-//! Most types are written as themselves (schema `stair.<Type>`, the header included). Camera
-//! frames are written as `foxglove.RawImage` only (the raw struct is 300 KB of JSON numbers), and
-//! laser scans both raw and as `foxglove.LaserScan` on `<topic>/foxglove`.
+//! Every type is written as itself (schema `stair.<Type>`, the header included), except camera
+//! frames, which have no JSON view (the raw struct is 300 KB of JSON numbers): the Foxglove sink
+//! serves them as `foxglove.RawImage`, as it serves scans as `foxglove.LaserScan` beside their own
+//! JSON (`super::super::foxglove`).
 //!
 //! The topic visitor hands the recorder a generic `T: Message`; [`codec_for`] finds the codec of
 //! that type by its `TypeId`, so a type without one is reported, not mis-encoded (and a test fails).
@@ -14,7 +15,6 @@ use serde_json::{Value, json};
 use shm_types::*;
 
 use super::fields::Field;
-use super::foxglove;
 
 /// Why a sample was not written. Counted per topic; the recording goes on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -116,37 +116,16 @@ written_as_themselves!(
 
 impl Recordable for CameraFrame {
     const DECIMATED: bool = true;
+    /// None: frames are only ever served as images, by the Foxglove sink.
     fn views() -> Vec<View> {
-        vec![View {
-            suffix: "",
-            schema_name: "foxglove.RawImage".into(),
-            schema: foxglove::raw_image_schema(),
-        }]
+        Vec::new()
     }
-    fn encode(&self, header: &Header, out: &mut Encoded) -> Result<(), Rejected> {
-        out.push((0, foxglove::raw_image(self, header.acquired_ns)?));
+    fn encode(&self, _header: &Header, _out: &mut Encoded) -> Result<(), Rejected> {
         Ok(())
     }
 }
 
-impl Recordable for LaserScan {
-    fn views() -> Vec<View> {
-        vec![
-            raw_view::<Self>("stair.LaserScan"),
-            View {
-                suffix: "/foxglove",
-                schema_name: "foxglove.LaserScan".into(),
-                schema: foxglove::laser_scan_schema(),
-            },
-        ]
-    }
-    /// The raw scan is always written; the Foxglove view only when the scan is drawable.
-    fn encode(&self, header: &Header, out: &mut Encoded) -> Result<(), Rejected> {
-        out.push((0, with_header(self, header)));
-        out.push((1, foxglove::laser_scan(self, header.acquired_ns)?));
-        Ok(())
-    }
-}
+written_as_themselves!(LaserScan);
 
 /// What one sample encodes to: (view index, JSON) per channel it is written to.
 pub type Encoded = Vec<(usize, Value)>;
@@ -198,7 +177,13 @@ mod tests {
             type Error = ();
             fn visit<T: Message>(&mut self, topic: &Topic<T>) -> Result<(), ()> {
                 match codec_for::<T>() {
-                    Some(c) => assert!(!(c.views)().is_empty(), "{}", topic.name),
+                    // Camera frames have no JSON view: the Foxglove sink serves them as images.
+                    Some(c) => assert!(
+                        !(c.views)().is_empty()
+                            || std::any::TypeId::of::<T>() == std::any::TypeId::of::<CameraFrame>(),
+                        "{}",
+                        topic.name
+                    ),
                     None => self.0.push(topic.name),
                 }
                 Ok(())

@@ -1,19 +1,22 @@
-//! The recorder: every topic of the running set into one MCAP file, through the taps' MCAP sink.
+//! The recorder: every topic of the running set into one MCAP file, through the Foxglove sink and
+//! the `foxglove` crate's MCAP writer, so a recording holds the channels a live view serves.
+//!
+//! Log times are wall-clock, so Foxglove shows the date and time of the climb; the monotonic stamps
+//! stay in the payloads (`header`), and the metadata record `stair.clock` holds the offset between
+//! the two clocks ([`ClockOffset`]).
 
-use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
-use mcap::records::MessageHeader;
-use shm_types::Header;
+use anyhow::Context as _;
+use foxglove::{McapWriteOptions, McapWriter, McapWriterHandle};
 use stair_runtime::Runtime;
+use stair_runtime::clock::monotonic_ns;
 
-use super::codec::View;
-use super::taps::{Sink, Taps, TopicStats};
-
-type McapWriter = mcap::Writer<BufWriter<File>>;
+use super::taps::{Taps, TopicStats};
+use crate::cmd::foxglove::convert::StairGeometry;
+use crate::cmd::foxglove::{ClockOffset, FoxgloveSink, Pacing, ViewHealth};
 
 /// The summary `finish` returns and `stairctl record` prints.
 #[derive(Debug, Clone)]
@@ -53,45 +56,15 @@ impl std::fmt::Display for RecordStats {
     }
 }
 
-/// The MCAP file as a sink: every view of every topic is a channel, JSON with its JSON Schema.
-struct McapSink {
-    writer: McapWriter,
-}
-
-impl Sink for McapSink {
-    fn add_channel(&mut self, topic: &str, view: &View) -> anyhow::Result<Option<usize>> {
-        let schema = serde_json::to_vec(&view.schema)?;
-        let schema_id = self.writer.add_schema(&view.schema_name, "jsonschema", &schema)?;
-        let name = format!("{topic}{}", view.suffix);
-        let id = self
-            .writer
-            .add_channel(schema_id, &name, "json", &BTreeMap::new())?;
-        Ok(Some(usize::from(id)))
-    }
-
-    fn write(&mut self, channel: usize, header: &Header, json: &[u8]) -> anyhow::Result<()> {
-        let mcap_header = MessageHeader {
-            channel_id: channel as u16,
-            // MCAP sequence numbers are 32-bit; the full seq is in the JSON header.
-            sequence: header.seq as u32,
-            log_time: header.published_ns,
-            publish_time: header.acquired_ns,
-        };
-        self.writer
-            .write_to_known_channel(&mcap_header, json)
-            .context("writing an MCAP message")?;
-        Ok(())
-    }
-}
-
-/// Records every topic of the running set into one MCAP file (JSON messages, a JSON Schema per
-/// type), readable by Foxglove Studio.
+/// Records every topic of the running set into one MCAP file: each topic's own JSON (a JSON Schema
+/// per type) and Foxglove's types beside them, readable by Foxglove and by `stairctl replay run`.
 ///
 /// Not a loop of its own: the caller calls [`Recorder::poll`] from its loop (`stairctl record`
 /// every 10 ms; `stairctl climb` beside its own work) and [`Recorder::finish`] at the end.
 pub struct Recorder {
-    sink: McapSink,
-    taps: Taps<McapSink>,
+    sink: FoxgloveSink,
+    taps: Taps<FoxgloveSink>,
+    mcap: McapWriterHandle<BufWriter<File>>,
     path: PathBuf,
 }
 
@@ -105,18 +78,36 @@ impl std::fmt::Debug for Recorder {
 
 impl Recorder {
     /// Create `path` and subscribe to every topic. `camera_every`: write every Nth camera frame
-    /// (at least 1).
-    pub fn new(rt: &Runtime, path: &Path, camera_every: u32) -> anyhow::Result<Self> {
+    /// (at least 1). `stairs`: the staircase to draw once the world shows it is simulated.
+    pub fn new(
+        rt: &Runtime,
+        path: &Path,
+        camera_every: u32,
+        stairs: Option<StairGeometry>,
+    ) -> anyhow::Result<Self> {
         let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        let writer = mcap::WriteOptions::new()
+        let ctx = foxglove::Context::new();
+        let options = McapWriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
-            .library(concat!("stairctl ", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::new(file))?;
-        let mut sink = McapSink { writer };
+            .library(concat!("stairctl ", env!("CARGO_PKG_VERSION")));
+        let mcap = McapWriter::with_options(options)
+            .context(&ctx)
+            .create(BufWriter::new(file))
+            .with_context(|| format!("starting {}", path.display()))?;
+        let clock = ClockOffset::now();
+        mcap.write_metadata(ClockOffset::METADATA_NAME, clock.metadata())
+            .context("writing the clock offset")?;
+        // Every attitude becomes a transform: a recording is read at leisure.
+        let pacing = Pacing {
+            transform_period_ns: 0,
+            summary_period_ns: 1_000_000_000,
+        };
+        let mut sink = FoxgloveSink::new(&ctx, clock, pacing, stairs)?;
         let taps = Taps::new(rt, &mut sink, camera_every)?;
         Ok(Self {
             sink,
             taps,
+            mcap,
             path: path.to_path_buf(),
         })
     }
@@ -124,20 +115,27 @@ impl Recorder {
     /// Take everything queued on every topic and write it; never waits. Returns the samples
     /// written.
     pub fn poll(&mut self) -> anyhow::Result<usize> {
-        self.taps.poll(&mut self.sink)
+        let n = self.taps.poll(&mut self.sink)?;
+        let health = ViewHealth {
+            clients: 0,
+            samples_lost: self.taps.lost(),
+        };
+        self.sink.tick(monotonic_ns(), health);
+        Ok(n)
     }
 
     /// Write the MCAP summary (indexes, statistics) and close the file.
     pub fn finish(mut self) -> anyhow::Result<RecordStats> {
         self.poll()?;
-        self.sink
-            .writer
-            .finish()
-            .with_context(|| format!("finishing {}", self.path.display()))?;
-        Ok(RecordStats {
+        let stats = RecordStats {
             path: self.path.clone(),
             topics: self.taps.stats(),
             not_recorded: std::mem::take(&mut self.taps.not_tapped),
-        })
+        };
+        drop(self.taps);
+        self.mcap
+            .close()
+            .with_context(|| format!("finishing {}", self.path.display()))?;
+        Ok(stats)
     }
 }

@@ -21,8 +21,11 @@ pub trait Sink {
     }
     /// One sample's JSON on one of its channels.
     fn write(&mut self, channel: usize, header: &Header, json: &[u8]) -> anyhow::Result<()>;
-    /// Every sample that passed decimation, typed, for a sink that derives messages of its own.
-    fn observe(&mut self, _topic: &'static str, _sample: &dyn Any, _header: &Header) {}
+    /// Every sample that passed decimation, typed, for a sink that derives messages of its own;
+    /// true if it wrote one.
+    fn observe(&mut self, _topic: &'static str, _sample: &dyn Any, _header: &Header) -> bool {
+        false
+    }
 }
 
 /// What one topic delivered.
@@ -31,7 +34,7 @@ pub struct TopicStats {
     pub topic: &'static str,
     /// Samples taken from the subscriber.
     pub received: u64,
-    /// Samples written (to at least one channel).
+    /// Samples written (to at least one channel, their own or one derived from them).
     pub written: u64,
     /// Camera samples received but not written (only every Nth is).
     pub decimated: u64,
@@ -75,8 +78,12 @@ impl<T: Message, S: Sink> Tap<S> for TypedTap<T> {
                 self.stats.decimated += 1;
                 continue;
             }
-            sink.observe(self.stats.topic, &*sample as &dyn Any, &header);
+            let derived = sink.observe(self.stats.topic, &*sample as &dyn Any, &header);
             if !self.channels.iter().flatten().any(|&c| sink.wants(c)) {
+                if derived {
+                    self.stats.written += 1;
+                    written += 1;
+                }
                 continue;
             }
             scratch.clear();
@@ -85,7 +92,7 @@ impl<T: Message, S: Sink> Tap<S> for TypedTap<T> {
             if let Err(r) = outcome {
                 *self.stats.rejected.entry(r.reason()).or_default() += 1;
             }
-            let mut any = false;
+            let mut any = derived;
             for (view, json) in scratch.drain(..) {
                 let Some(channel) = self.channels[view] else {
                     continue;

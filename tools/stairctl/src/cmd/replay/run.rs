@@ -19,6 +19,8 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+
+use crate::cmd::foxglove::ClockOffset;
 use mcap::records::MessageHeader;
 use serde::Serialize;
 use serde_json::Value;
@@ -375,9 +377,23 @@ fn print_text(r: &Report, out: &Path) {
     println!("wrote {}", out.display());
 }
 
+/// The offset of a recording's wall-clock log times from the set's monotonic clock, from its
+/// `stair.clock` metadata record (`None` for a recording without one: its log times are the
+/// monotonic stamps themselves).
+fn recording_clock(recording: &[u8]) -> Option<ClockOffset> {
+    let summary = mcap::Summary::read(recording).ok()??;
+    let index = summary
+        .metadata_indexes
+        .iter()
+        .find(|i| i.name == ClockOffset::METADATA_NAME)?;
+    let record = mcap::read::metadata(recording, index).ok()?;
+    ClockOffset::from_metadata(&record.metadata)
+}
+
 /// The recording, copied, with the replayed outputs on `<topic>/replayed` (the recorded topic's
 /// schema), each at the log time of the recorded sample it stands beside.
 fn write_mcap(recording: &[u8], replayed: &Replayed, path: &Path) -> anyhow::Result<()> {
+    let clock = recording_clock(recording);
     let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
     let mut writer = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
@@ -385,6 +401,12 @@ fn write_mcap(recording: &[u8], replayed: &Replayed, path: &Path) -> anyhow::Res
         .create(BufWriter::new(file))?;
     let mut channels: HashMap<u16, u16> = HashMap::new();
     let mut schemas: HashMap<String, u16> = HashMap::new();
+    // The recorded samples' log times by (topic, acquisition stamp), for the outputs replayed.
+    let replayed_topics = [
+        topics::LASER_WALLS.name,
+        topics::ATTITUDE.name,
+        topics::TRACK_COMMAND.name,
+    ];
     let mut log_times: HashMap<(String, u64), u64> = HashMap::new();
     for message in mcap::MessageStream::new(recording)? {
         let message = message?;
@@ -402,7 +424,13 @@ fn write_mcap(recording: &[u8], replayed: &Replayed, path: &Path) -> anyhow::Res
                 id
             }
         };
-        log_times.insert((ch.topic.clone(), message.publish_time), message.log_time);
+        if replayed_topics.contains(&ch.topic.as_str())
+            && let Some(acquired) = serde_json::from_slice::<Value>(&message.data)
+                .ok()
+                .and_then(|v| v["header"]["acquired_ns"].as_u64())
+        {
+            log_times.insert((ch.topic.clone(), acquired), message.log_time);
+        }
         writer.write_to_known_channel(
             &MessageHeader {
                 channel_id: id,
@@ -420,7 +448,7 @@ fn write_mcap(recording: &[u8], replayed: &Replayed, path: &Path) -> anyhow::Res
         let log_time = log_times
             .get(&(topic.to_string(), header.acquired_ns))
             .copied()
-            .unwrap_or(header.acquired_ns);
+            .unwrap_or_else(|| clock.map_or(header.acquired_ns, |c| c.unix_ns(header.acquired_ns)));
         let mut json = json;
         if let Value::Object(m) = &mut json {
             m.insert("header".into(), header.json());

@@ -1,9 +1,10 @@
-//! The live view's sink: every topic's own JSON on a channel of its name, and Foxglove's types
-//! derived from the samples (scan, camera, the body's transform, the staircase, the set's events
-//! as logs, latency percentiles), all on one `foxglove::Context` that the WebSocket server serves.
+//! The Foxglove sink: every topic's own JSON on a channel of its name, and Foxglove's types derived
+//! from the samples (scan, camera, the body's transform, the staircase, the set's events as logs,
+//! latency percentiles), all on one `foxglove::Context`, which a WebSocket server (`view`) or an
+//! MCAP writer (`record`) serves.
 //!
-//! Nothing is encoded for a channel no client subscribes to, so an idle view costs the drain of
-//! the subscribers and nothing more.
+//! Nothing is encoded for a channel no sink subscribes to, so an idle view costs the drain of the
+//! subscribers and nothing more.
 
 use std::any::Any;
 use std::collections::BTreeMap;
@@ -59,7 +60,7 @@ struct Seen {
     deadline_misses: u64,
 }
 
-pub struct LiveSink {
+pub struct FoxgloveSink {
     ctx: Arc<Context>,
     clock: ClockOffset,
     pacing: Pacing,
@@ -80,9 +81,9 @@ pub struct LiveSink {
     pub counters: ViewCounters,
 }
 
-impl std::fmt::Debug for LiveSink {
+impl std::fmt::Debug for FoxgloveSink {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("LiveSink")
+        f.debug_struct("FoxgloveSink")
             .field("channels", &self.raw.len())
             .field("counters", &self.counters)
             .finish_non_exhaustive()
@@ -135,7 +136,7 @@ fn percentiles_schema() -> Schema {
     )
 }
 
-impl LiveSink {
+impl FoxgloveSink {
     /// `stairs`: the staircase to draw once the world shows it is simulated (a `sim/truth`
     /// sample); `None` draws none.
     pub fn new(
@@ -261,7 +262,7 @@ impl LiveSink {
             );
         }
         if self.status.has_sinks() {
-            let server = &super::server_counters::SERVER;
+            let server = &crate::cmd::view::SERVER;
             let status = json!({
                 "clients": health.clients,
                 "client_messages_refused": server.refused(),
@@ -287,12 +288,9 @@ impl LiveSink {
     }
 }
 
-impl Sink for LiveSink {
-    /// Every topic's own view, JSON; the views in Foxglove's types are served typed instead.
+impl Sink for FoxgloveSink {
+    /// Every topic's own view, JSON with its JSON Schema.
     fn add_channel(&mut self, topic: &str, view: &View) -> anyhow::Result<Option<usize>> {
-        if view.schema_name.starts_with("foxglove.") {
-            return Ok(None);
-        }
         let schema = Schema::new(
             view.schema_name.clone(),
             "jsonschema",
@@ -317,62 +315,81 @@ impl Sink for LiveSink {
         Ok(())
     }
 
-    fn observe(&mut self, topic: &'static str, sample: &dyn Any, header: &Header) {
+    fn observe(&mut self, topic: &'static str, sample: &dyn Any, header: &Header) -> bool {
         let t = header.acquired_ns;
+        let meta = self.meta(header.published_ns);
         if topic == topics::LASER_SCAN.name {
-            if let Some(scan) = sample.downcast_ref::<LaserScan>()
-                && self.scan.has_sinks()
-            {
-                match convert::laser_scan(scan, t, &self.clock) {
-                    Ok(m) => self.scan.log_with_meta(&m, self.meta(header.published_ns)),
-                    Err(r) => self.reject(r),
+            let Some(scan) = sample.downcast_ref::<LaserScan>() else {
+                return false;
+            };
+            if !self.scan.has_sinks() {
+                return false;
+            }
+            match convert::laser_scan(scan, t, &self.clock) {
+                Ok(m) => self.scan.log_with_meta(&m, meta),
+                Err(r) => {
+                    self.reject(r);
+                    return false;
                 }
             }
         } else if topic == topics::CAMERA.name {
-            if let Some(frame) = sample.downcast_ref::<CameraFrame>()
-                && self.image.has_sinks()
-            {
-                match convert::raw_image(frame, t, &self.clock) {
-                    Ok(m) => self.image.log_with_meta(&m, self.meta(header.published_ns)),
-                    Err(r) => self.reject(r),
+            let Some(frame) = sample.downcast_ref::<CameraFrame>() else {
+                return false;
+            };
+            if !self.image.has_sinks() {
+                return false;
+            }
+            match convert::raw_image(frame, t, &self.clock) {
+                Ok(m) => self.image.log_with_meta(&m, meta),
+                Err(r) => {
+                    self.reject(r);
+                    return false;
                 }
             }
         } else if topic == topics::ATTITUDE.name {
             let Some(att) = sample.downcast_ref::<AttitudeEstimate>() else {
-                return;
+                return false;
             };
+            if !self.transforms.has_sinks() {
+                return false;
+            }
             if self
                 .last_transform_ns
                 .is_some_and(|last| t.saturating_sub(last) < self.pacing.transform_period_ns)
             {
                 self.counters.transforms_skipped += 1;
-                return;
+                return false;
             }
             self.last_transform_ns = Some(t);
             let position = self.truth_position.unwrap_or_default();
-            match convert::body_transform(att, position, t, &self.clock) {
-                Some(body) => {
-                    let mut transforms = convert::sensor_transforms(t, &self.clock);
-                    transforms.insert(0, body);
-                    self.transforms
-                        .log_with_meta(&FrameTransforms { transforms }, self.meta(header.published_ns));
-                }
-                None => *self.counters.rejected.entry("attitude_not_finite").or_default() += 1,
-            }
+            let Some(body) = convert::body_transform(att, position, t, &self.clock) else {
+                *self.counters.rejected.entry("attitude_not_finite").or_default() += 1;
+                return false;
+            };
+            let mut transforms = convert::sensor_transforms(t, &self.clock);
+            transforms.insert(0, body);
+            self.transforms
+                .log_with_meta(&FrameTransforms { transforms }, meta);
         } else if topic == topics::SIM_TRUTH.name {
             if let Some(truth) = sample.downcast_ref::<SimTruth>()
                 && truth.position_m.iter().all(|v| v.is_finite())
             {
                 self.truth_position = Some(truth.position_m);
             }
+            return false;
         } else if topic == topics::HEARTBEAT.name {
             if let Some(hb) = sample.downcast_ref::<Heartbeat>() {
                 self.heartbeat(hb, header.published_ns);
             }
-        } else if topic == topics::LATENCY.name
-            && let Some(s) = sample.downcast_ref::<LatencySnapshot>()
-        {
-            self.latency.add(s);
+            return false;
+        } else {
+            if topic == topics::LATENCY.name
+                && let Some(s) = sample.downcast_ref::<LatencySnapshot>()
+            {
+                self.latency.add(s);
+            }
+            return false;
         }
+        true
     }
 }

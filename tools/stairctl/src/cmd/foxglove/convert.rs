@@ -13,7 +13,10 @@ use foxglove::messages::{
 use shm_types::{AttitudeEstimate, CameraFrame, FRAME_HEIGHT, FRAME_WIDTH, LASER_BEAMS, LaserScan};
 
 use crate::cmd::record::codec::Rejected;
-use crate::cmd::record::foxglove::{CAMERA_FRAME_ID, LASER_FRAME_ID};
+
+/// The coordinate frames the sensors' messages are drawn in.
+pub const CAMERA_FRAME_ID: &str = "camera";
+pub const LASER_FRAME_ID: &str = "laser";
 
 /// The fixed frame: the staircase (x up the flight, y left, z up; origin at the foot of the first
 /// riser on the centre line), the frame the estimator's attitude is relative to.
@@ -33,6 +36,35 @@ impl ClockOffset {
         Self {
             unix_minus_monotonic_ns: unix_ns as i128 - i128::from(monotonic_ns),
         }
+    }
+
+    /// Both clocks read now.
+    pub fn now() -> Self {
+        let unix_ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap_or_default()
+            .as_nanos();
+        Self::new(stair_runtime::clock::monotonic_ns(), unix_ns)
+    }
+
+    /// The MCAP metadata record that carries the offset, so a reader can put a recording's
+    /// wall-clock log times back on the set's monotonic clock (the payloads' stamps).
+    pub const METADATA_NAME: &'static str = "stair.clock";
+    const METADATA_KEY: &'static str = "unix_minus_monotonic_ns";
+
+    pub fn metadata(&self) -> std::collections::BTreeMap<String, String> {
+        [(
+            Self::METADATA_KEY.to_string(),
+            self.unix_minus_monotonic_ns.to_string(),
+        )]
+        .into()
+    }
+
+    /// The offset from that record, `None` when it does not hold one.
+    pub fn from_metadata(m: &std::collections::BTreeMap<String, String>) -> Option<Self> {
+        Some(Self {
+            unix_minus_monotonic_ns: m.get(Self::METADATA_KEY)?.parse().ok()?,
+        })
     }
 
     /// The real time of monotonic instant `t_ns`, ns since the Unix epoch (0 before it).
@@ -281,6 +313,8 @@ mod tests {
         assert_eq!((ts.sec(), ts.nsec()), (1_700_000_002, 500_000_001));
         let c = ClockOffset::new(10, 5);
         assert_eq!(c.unix_ns(3), 0, "before the epoch clamps, never wraps");
+        assert_eq!(ClockOffset::from_metadata(&CLOCK.metadata()), Some(CLOCK));
+        assert_eq!(ClockOffset::from_metadata(&Default::default()), None);
     }
 
     #[test]
