@@ -35,29 +35,51 @@ pub(crate) fn open_topic<T: Message>(
     };
     let name: ServiceName = topic.name.try_into().map_err(|e| fail(reason(e)))?;
     let q = topic.qos;
-    let data = node
-        .service_builder(&name)
-        .publish_subscribe::<T>()
-        .user_header::<Header>()
-        .max_publishers(q.max_publishers)
-        .max_subscribers(q.max_subscribers)
-        .max_nodes(q.max_nodes)
-        .subscriber_max_buffer_size(q.subscriber_buffer.max(q.recorder_buffer))
-        .history_size(q.history)
-        .subscriber_max_borrowed_samples(q.max_borrowed)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| fail(reason(e)))?;
-    let event = node
-        .service_builder(&name)
-        .event()
-        .max_notifiers(q.max_publishers)
-        .max_listeners(q.max_subscribers)
-        .max_nodes(q.max_nodes)
-        .notifier_dead_event(iceoryx::PUBLISHER_DEAD_EVENT)
-        .open_or_create()
-        .map_err(|e| fail(reason(e)))?;
+    let data = retry_open(|| {
+        node.service_builder(&name)
+            .publish_subscribe::<T>()
+            .user_header::<Header>()
+            .max_publishers(q.max_publishers)
+            .max_subscribers(q.max_subscribers)
+            .max_nodes(q.max_nodes)
+            .subscriber_max_buffer_size(q.subscriber_buffer.max(q.recorder_buffer))
+            .history_size(q.history)
+            .subscriber_max_borrowed_samples(q.max_borrowed)
+            .enable_safe_overflow(true)
+            .open_or_create()
+    })
+    .map_err(|e| fail(reason(e)))?;
+    let event = retry_open(|| {
+        node.service_builder(&name)
+            .event()
+            .max_notifiers(q.max_publishers)
+            .max_listeners(q.max_subscribers)
+            .max_nodes(q.max_nodes)
+            .notifier_dead_event(iceoryx::PUBLISHER_DEAD_EVENT)
+            .open_or_create()
+    })
+    .map_err(|e| fail(reason(e)))?;
     Ok((data, event))
+}
+
+/// How long a service may stay half-made by another process before opening it fails.
+const OPEN_RACE_WINDOW: std::time::Duration = std::time::Duration::from_millis(500);
+
+/// `open_or_create`, again while another process is creating the same service. Two processes
+/// opening a topic at once (a stage and an observer such as `stairctl view` starting together)
+/// can see it neither absent nor complete: iceoryx2 0.10 then fails the open with `DoesNotExist`
+/// and the like (eclipse-iceoryx/iceoryx2#108). The second attempt finds it made. A lasting
+/// error (incompatible QoS, no permission) fails the same way each time and is returned at the
+/// end of the window.
+fn retry_open<S, E>(mut open: impl FnMut() -> Result<S, E>) -> Result<S, E> {
+    let start = std::time::Instant::now();
+    loop {
+        match open() {
+            Ok(s) => return Ok(s),
+            Err(e) if start.elapsed() >= OPEN_RACE_WINDOW => return Err(e),
+            Err(_) => std::thread::sleep(std::time::Duration::from_millis(5)),
+        }
+    }
 }
 
 /// Publishes `T` on one topic: stamps the header, notifies the readers, records processing time.
