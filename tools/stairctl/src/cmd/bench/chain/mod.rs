@@ -67,6 +67,10 @@ pub struct Args {
     /// channel: what a live view costs the hot chain.
     #[arg(long)]
     with_view: bool,
+    /// With `--with-view`: rounds per strategy, each a chain without the view and one with it,
+    /// alternated so the machine's drift hits both alike; the medians are compared.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=20))]
+    view_rounds: u32,
     /// Print one JSON object instead of the tables.
     #[arg(long)]
     json: bool,
@@ -108,14 +112,45 @@ pub struct Peers {
     pub dds_absent: Option<String>,
 }
 
-/// One strategy's loop without and with a live view attached (`--with-view`).
+/// One round of `--with-view`: the loop without the view, then with it.
 #[derive(Debug, Serialize)]
-pub struct ViewCost {
+pub struct ViewRound {
     pub without: Percentiles,
     pub with: Percentiles,
-    /// with / without.
+}
+
+/// One strategy's loop without and with a live view attached (`--with-view`): medians over the
+/// rounds of each condition's p50 and p99, and their ratios (with / without).
+#[derive(Debug, Serialize)]
+pub struct ViewCost {
+    pub rounds: Vec<ViewRound>,
+    pub without_p50_us: f64,
+    pub with_p50_us: f64,
+    pub without_p99_us: f64,
+    pub with_p99_us: f64,
     pub p50_ratio: f64,
     pub p99_ratio: f64,
+}
+
+impl ViewCost {
+    fn of(rounds: Vec<ViewRound>) -> Self {
+        let median = |f: &dyn Fn(&ViewRound) -> f64| {
+            let mut v: Vec<f64> = rounds.iter().map(f).collect();
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let (without_p50_us, with_p50_us) = (median(&|r| r.without.p50_us), median(&|r| r.with.p50_us));
+        let (without_p99_us, with_p99_us) = (median(&|r| r.without.p99_us), median(&|r| r.with.p99_us));
+        Self {
+            p50_ratio: with_p50_us / without_p50_us,
+            p99_ratio: with_p99_us / without_p99_us,
+            without_p50_us,
+            with_p50_us,
+            without_p99_us,
+            with_p99_us,
+            rounds,
+        }
+    }
 }
 
 #[derive(Debug, Serialize)]
@@ -160,19 +195,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         let r = run_chain(&dir, &args, *s, k, false)?;
         if args.with_view {
-            if !args.json {
-                eprintln!("chain: {} with a live view ...", s.name());
+            let mut rounds = Vec::new();
+            for round in 0..args.view_rounds as usize {
+                if !args.json {
+                    eprintln!(
+                        "chain: {}, round {} without and with a live view ...",
+                        s.name(),
+                        round + 1
+                    );
+                }
+                // A prefix of its own for every chain of the run.
+                let id = STRATEGIES.len() * (1 + 2 * round) + 2 * k;
+                rounds.push(ViewRound {
+                    without: run_chain(&dir, &args, *s, id, false)?.loop_,
+                    with: run_chain(&dir, &args, *s, id + 1, true)?.loop_,
+                });
             }
-            let v = run_chain(&dir, &args, *s, k + STRATEGIES.len(), true)?;
-            report.view.insert(
-                s.name().to_string(),
-                ViewCost {
-                    p50_ratio: v.loop_.p50_us / r.loop_.p50_us,
-                    p99_ratio: v.loop_.p99_us / r.loop_.p99_us,
-                    without: r.loop_,
-                    with: v.loop_,
-                },
-            );
+            report.view.insert(s.name().to_string(), ViewCost::of(rounds));
         }
         report.strategies.insert(s.name().to_string(), r);
     }
@@ -539,8 +578,13 @@ fn print_report(r: &Report) {
         println!("the loop without and with a live view (stairctl view and a client taking every channel)");
     }
     for (name, v) in &r.view {
-        row(&format!("{name}, without"), &v.without);
-        row(&format!("{name}, with the view"), &v.with);
-        println!("  {:44} p50 x{:.2}, p99 x{:.2}", "", v.p50_ratio, v.p99_ratio);
+        for (i, round) in v.rounds.iter().enumerate() {
+            row(&format!("{name}, round {}, without", i + 1), &round.without);
+            row(&format!("{name}, round {}, with the view", i + 1), &round.with);
+        }
+        println!(
+            "  {name}: median p50 {:.1} -> {:.1} us (x{:.2}), median p99 {:.1} -> {:.1} us (x{:.2})",
+            v.without_p50_us, v.with_p50_us, v.p50_ratio, v.without_p99_us, v.with_p99_us, v.p99_ratio
+        );
     }
 }
