@@ -71,6 +71,10 @@ pub struct Args {
     /// alternated so the machine's drift hits both alike; the medians are compared.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=20))]
     view_rounds: u32,
+    /// With `--with-view`: the view serves no client, so what is measured is its subscribers and
+    /// its drain alone.
+    #[arg(long)]
+    view_idle: bool,
     /// Print one JSON object instead of the tables.
     #[arg(long)]
     json: bool,
@@ -341,6 +345,9 @@ fn spawn_view(dir: &ConfigDir, args: &Args, prefix: &str, children: &mut Childre
         .with_context(|| format!("the view did not say where it serves: {line:?}"))?
         .to_string();
     std::thread::spawn(move || for _ in out.lines() {});
+    if args.view_idle {
+        return Ok(());
+    }
     let client = dir.root().join("../tests/peers/foxglove_client.py");
     let client = Command::new("python3")
         .arg(&client)
