@@ -386,9 +386,10 @@ fn run_chain(
     for stage in [Stage::Acq, Stage::Estimator, Stage::Controller, Stage::Source] {
         children.0.push(spawn_stage(dir, args, &ipc.prefix, stage, wait)?);
     }
-    if with_view {
-        spawn_view(dir, args, &ipc.prefix, &mut children)?;
-    }
+    // The view joins once the chain runs (after its warm-up), as an operator's would: started in
+    // the same instant as the stages, its opening of every topic races theirs (see the runtime's
+    // `retry_open`).
+    let mut view = Children(Vec::new());
     let observer = Runtime::observer("bench-chain-observer", &ipc)?;
     let latency = observer.subscriber(&topics::LATENCY, None)?;
     let heartbeats = observer.subscriber(&topics::HEARTBEAT, None)?;
@@ -427,12 +428,19 @@ fn run_chain(
             Ok(())
         };
     wait_for(&mut seen, &mut drain, warm_up)?;
+    let mut warmed = warm_up;
+    if with_view {
+        spawn_view(dir, args, &ipc.prefix, &mut view)?;
+        warmed += warm_up;
+        wait_for(&mut seen, &mut drain, warmed)?;
+    }
     let (before, hb_before, t0) = (seen.latest(), seen.heartbeats.clone(), Instant::now());
-    wait_for(&mut seen, &mut drain, warm_up + args.count)?;
+    wait_for(&mut seen, &mut drain, warmed + args.count)?;
     // The newest snapshots and heartbeats lag by up to a period: take them once more.
     std::thread::sleep(Duration::from_millis(300));
     drain(&mut seen)?;
     let (after, hb_after, wall) = (seen.latest(), seen.heartbeats.clone(), t0.elapsed());
+    drop(view);
     drop(children);
     drop((latency, heartbeats, observer));
     stair_runtime::iceoryx::remove_prefix_leftovers(&ipc.prefix)?;
