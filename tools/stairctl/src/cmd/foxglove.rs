@@ -15,19 +15,13 @@ use stair_config::ConfigDir;
 
 /// The staircase of a scenario file (default: the simulator's default scenario of the
 /// configuration directory), to draw when the world is simulated.
-pub fn staircase(config: Option<&Path>, scenario: Option<&Path>) -> anyhow::Result<convert::StairGeometry> {
+pub fn staircase(
+    config: Option<&Path>,
+    scenario: Option<&Path>,
+) -> anyhow::Result<stairsim::scenario::StaircaseParams> {
     let s: stairsim::scenario::Scenario = match scenario {
         Some(p) => stair_config::load(p)?,
         None => ConfigDir::discover(config)?.load("scenarios/paper_staircase.toml")?,
     };
-    let p = &s.staircase;
-    Ok(convert::StairGeometry {
-        rise_m: p.rise_m,
-        run_m: p.run_m,
-        width_m: p.width_m,
-        steps: p.steps,
-        landing_depth_m: p.landing_depth_m,
-        approach_length_m: p.approach_length_m,
-        wall_height_m: p.wall_height_m,
-    })
+    Ok(s.staircase)
 }

@@ -94,13 +94,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let server = foxglove::WebSocketServer::new()
         .name("stairctl view")
         .context(sink.context())
-        .bind(host, port)
+        .bind(host.clone(), port)
         .message_backlog_size(args.backlog as usize)
         .start_blocking()
         .with_context(|| format!("serving on {}", args.bind))?;
     // The line a script (and the tests) wait for; the port is the real one when --bind asked 0.
-    let addr = split_bind(&args.bind)?.0;
-    println!("serving ws://{addr}:{} (Ctrl-C to stop)", server.port());
+    println!("serving ws://{host}:{} (Ctrl-C to stop)", server.port());
     use std::io::Write as _;
     std::io::stdout().flush()?;
     for (topic, why) in &taps.not_tapped {

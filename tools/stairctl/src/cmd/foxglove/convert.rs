@@ -11,6 +11,7 @@ use foxglove::messages::{
     SceneEntity, SceneUpdate, Timestamp, Vector3, log::Level,
 };
 use shm_types::{AttitudeEstimate, CameraFrame, FRAME_HEIGHT, FRAME_WIDTH, LASER_BEAMS, LaserScan};
+use stairsim::scenario::StaircaseParams;
 
 use crate::cmd::record::codec::Rejected;
 
@@ -194,19 +195,6 @@ pub fn sensor_transforms(t_ns: u64, clock: &ClockOffset) -> Vec<FrameTransform> 
         .collect()
 }
 
-/// The staircase as built, for the 3D panel: one box per step (floor to tread), the landing and
-/// the two side walls, in the staircase frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StairGeometry {
-    pub rise_m: f64,
-    pub run_m: f64,
-    pub width_m: f64,
-    pub steps: u32,
-    pub landing_depth_m: f64,
-    pub approach_length_m: f64,
-    pub wall_height_m: f64,
-}
-
 fn cube(centre: [f64; 3], size: [f64; 3], color: Color) -> CubePrimitive {
     CubePrimitive {
         pose: Some(Pose {
@@ -226,8 +214,10 @@ fn cube(centre: [f64; 3], size: [f64; 3], color: Color) -> CubePrimitive {
     }
 }
 
-/// The staircase as a `SceneUpdate` of one entity, `staircase`, replacing any drawn before.
-pub fn staircase_scene(g: &StairGeometry, t_ns: u64, clock: &ClockOffset) -> SceneUpdate {
+/// The staircase as built (the scenario's), for the 3D panel: one box per step (floor to tread),
+/// the landing and the two side walls, in the staircase frame, as a `SceneUpdate` of one entity,
+/// `staircase`, replacing any drawn before.
+pub fn staircase_scene(g: &StaircaseParams, t_ns: u64, clock: &ClockOffset) -> SceneUpdate {
     let concrete = Color {
         r: 0.62,
         g: 0.60,
@@ -379,7 +369,7 @@ mod tests {
 
     #[test]
     fn staircase_has_a_box_per_step_a_landing_and_two_walls() {
-        let g = StairGeometry {
+        let g = StaircaseParams {
             rise_m: 0.18,
             run_m: 0.28,
             width_m: 1.2,

@@ -17,7 +17,9 @@ use shm_types::{
     AttitudeEstimate, CameraFrame, Header, Heartbeat, LaserScan, LatencySnapshot, SimTruth, topics,
 };
 
-use super::convert::{self, ClockOffset, StairGeometry};
+use stairsim::scenario::StaircaseParams;
+
+use super::convert::{self, ClockOffset};
 use crate::cmd::latency::{LatencyBook, rows};
 use crate::cmd::record::codec::View;
 use crate::cmd::record::taps::Sink;
@@ -64,7 +66,7 @@ pub struct FoxgloveSink {
     ctx: Arc<Context>,
     clock: ClockOffset,
     pacing: Pacing,
-    stairs: Option<StairGeometry>,
+    stairs: Option<StaircaseParams>,
     raw: Vec<Arc<RawChannel>>,
     scan: Channel<FgLaserScan>,
     image: Channel<RawImage>,
@@ -143,7 +145,7 @@ impl FoxgloveSink {
         ctx: &Arc<Context>,
         clock: ClockOffset,
         pacing: Pacing,
-        stairs: Option<StairGeometry>,
+        stairs: Option<StaircaseParams>,
     ) -> anyhow::Result<Self> {
         Ok(Self {
             ctx: ctx.clone(),
@@ -253,11 +255,11 @@ impl FoxgloveSink {
             return;
         }
         self.last_summary_ns = Some(now_ns);
-        if let (Some(g), Some(_)) = (self.stairs, self.truth_position)
+        if let (Some(g), Some(_)) = (&self.stairs, self.truth_position)
             && self.scene.has_sinks()
         {
             self.scene.log_with_meta(
-                &convert::staircase_scene(&g, now_ns, &self.clock),
+                &convert::staircase_scene(g, now_ns, &self.clock),
                 self.meta(now_ns),
             );
         }

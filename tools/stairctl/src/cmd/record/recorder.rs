@@ -15,8 +15,8 @@ use stair_runtime::Runtime;
 use stair_runtime::clock::monotonic_ns;
 
 use super::taps::{Taps, TopicStats};
-use crate::cmd::foxglove::convert::StairGeometry;
 use crate::cmd::foxglove::{ClockOffset, FoxgloveSink, Pacing, ViewHealth};
+use stairsim::scenario::StaircaseParams;
 
 /// The summary `finish` returns and `stairctl record` prints.
 #[derive(Debug, Clone)]
@@ -83,7 +83,7 @@ impl Recorder {
         rt: &Runtime,
         path: &Path,
         camera_every: u32,
-        stairs: Option<StairGeometry>,
+        stairs: Option<StaircaseParams>,
     ) -> anyhow::Result<Self> {
         let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let ctx = foxglove::Context::new();
