@@ -3,55 +3,23 @@
 
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Read as _};
-use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use shm_types::{GyroSample, TiltSample, topics};
-use stair_config::ConfigDir;
-use stair_config::ipc::{IpcConfig, PREFIX_ENV};
+use stair_config::ipc::PREFIX_ENV;
 use stair_config::locate::CONFIG_DIR_ENV;
-use stair_runtime::{Publisher, Runtime, Stamp, clock};
+use stair_runtime::{Runtime, Stamp, clock};
+
+mod common;
+
+use common::{Namespace, config_dir, wait_connected};
 
 const STAIRCTL: &str = env!("CARGO_BIN_EXE_stairctl");
 
-fn config_dir() -> ConfigDir {
-    ConfigDir::at(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config"))
-}
-
-/// The recorder child and the namespace's shared memory, cleaned up whatever the outcome.
-struct Namespace {
-    ipc: IpcConfig,
-    child: Option<Child>,
-}
-
-impl Drop for Namespace {
-    fn drop(&mut self) {
-        if let Some(c) = &mut self.child {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-        let _ = stair_runtime::iceoryx::remove_prefix_leftovers(&self.ipc.prefix);
-    }
-}
-
-fn wait_connected<T: shm_types::Message>(p: &Publisher<T>) {
-    let end = Instant::now() + Duration::from_secs(10);
-    while Instant::now() < end {
-        p.update_connections().unwrap();
-        if p.connected_subscribers() > 0 {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    panic!("the recorder never subscribed to {}", p.topic());
-}
-
 #[test]
 fn records_published_samples_until_ctrl_c_and_foxglove_can_read_them() {
-    let mut ipc: IpcConfig = config_dir().load("ipc.toml").unwrap();
-    ipc.prefix = format!("t{}rec_", std::process::id());
-    let mut ns = Namespace { ipc, child: None };
+    let mut ns = Namespace::new("rec");
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("run.mcap");
 
@@ -63,11 +31,11 @@ fn records_published_samples_until_ctrl_c_and_foxglove_can_read_them() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    ns.child = Some(child);
+    ns.children.push(child);
     // Subscribing to every topic takes a while (two iceoryx2 services each); the recorder says
     // when it has.
     let started = Instant::now();
-    let mut stderr = BufReader::new(ns.child.as_mut().unwrap().stderr.take().unwrap());
+    let mut stderr = BufReader::new(ns.children[0].stderr.take().unwrap());
     let mut ready = String::new();
     stderr.read_line(&mut ready).unwrap();
     assert!(ready.starts_with("recording to"), "{ready}");
@@ -77,9 +45,9 @@ fn records_published_samples_until_ctrl_c_and_foxglove_can_read_them() {
     let gyro = rt.publisher(&topics::GYRO).unwrap();
     let tilt = rt.publisher(&topics::TILT).unwrap();
     let camera = rt.publisher(&topics::CAMERA).unwrap();
-    wait_connected(&gyro);
-    wait_connected(&tilt);
-    wait_connected(&camera);
+    wait_connected(&gyro, "the recorder");
+    wait_connected(&tilt, "the recorder");
+    wait_connected(&camera, "the recorder");
 
     let mut sent_gyro = Vec::new();
     for i in 0..50u32 {
@@ -113,7 +81,7 @@ fn records_published_samples_until_ctrl_c_and_foxglove_can_read_them() {
     }
     std::thread::sleep(Duration::from_millis(100));
 
-    let child = ns.child.as_mut().unwrap();
+    let child = &mut ns.children[0];
     // SAFETY: kill with our child's pid and a valid signal number.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let end = Instant::now() + Duration::from_secs(10);
@@ -124,7 +92,7 @@ fn records_published_samples_until_ctrl_c_and_foxglove_can_read_them() {
         assert!(Instant::now() < end, "stairctl record did not stop on SIGINT");
         std::thread::sleep(Duration::from_millis(10));
     };
-    let out = ns.child.take().unwrap().wait_with_output().unwrap();
+    let out = ns.children.pop().unwrap().wait_with_output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     let mut err = String::new();
     stderr.read_to_string(&mut err).unwrap();

@@ -5,43 +5,21 @@
 
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use estimator::quat::JplQuat;
 use serde_json::Value;
 use shm_types::{AttitudeEstimate, FixedName, Heartbeat, LaserScan, Message, ProcessState, topics};
-use stair_config::ConfigDir;
-use stair_config::ipc::{IpcConfig, PREFIX_ENV};
+use stair_config::ipc::PREFIX_ENV;
 use stair_config::locate::CONFIG_DIR_ENV;
 use stair_runtime::{Runtime, Stamp, clock};
 
+mod common;
+
+use common::{Namespace, config_dir, root, wait_connected};
+
 const STAIRCTL: &str = env!("CARGO_BIN_EXE_stairctl");
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn config_dir() -> ConfigDir {
-    ConfigDir::at(root().join("config"))
-}
-
-/// The view child and the namespace's shared memory, cleaned up whatever the outcome.
-struct Namespace {
-    ipc: IpcConfig,
-    children: Vec<Child>,
-}
-
-impl Drop for Namespace {
-    fn drop(&mut self) {
-        for c in &mut self.children {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-        let _ = stair_runtime::iceoryx::remove_prefix_leftovers(&self.ipc.prefix);
-    }
-}
 
 /// The peers must be installed: `bash tests/peers/setup.sh` (`.ci/run` runs it).
 fn python_with_peers() -> &'static str {
@@ -87,18 +65,6 @@ fn start_view(ns: &mut Namespace, extra: &[&str]) -> u16 {
     port
 }
 
-fn wait_connected<T: shm_types::Message>(p: &stair_runtime::Publisher<T>) {
-    let end = Instant::now() + Duration::from_secs(10);
-    while Instant::now() < end {
-        p.update_connections().unwrap();
-        if p.connected_subscribers() > 0 {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    panic!("the view never subscribed to {}", p.topic());
-}
-
 fn heartbeat(process: &str, pid: u32, state: ProcessState) -> Heartbeat {
     Heartbeat {
         process: FixedName::new(process),
@@ -127,12 +93,7 @@ fn scan() -> LaserScan {
 #[test]
 fn a_python_foxglove_client_decodes_the_scan_the_transform_and_the_logs() {
     let python = python_with_peers();
-    let mut ipc: IpcConfig = config_dir().load("ipc.toml").unwrap();
-    ipc.prefix = format!("t{}view_", std::process::id());
-    let mut ns = Namespace {
-        ipc,
-        children: Vec::new(),
-    };
+    let mut ns = Namespace::new("view");
     let port = start_view(&mut ns, &[]);
 
     let mut client = Command::new(python)
@@ -164,9 +125,9 @@ fn a_python_foxglove_client_decodes_the_scan_the_transform_and_the_logs() {
     let scans = rt.publisher(&topics::LASER_SCAN).unwrap();
     let attitude = rt.publisher(&topics::ATTITUDE).unwrap();
     let heartbeats = rt.publisher(&topics::HEARTBEAT).unwrap();
-    wait_connected(&scans);
-    wait_connected(&attitude);
-    wait_connected(&heartbeats);
+    wait_connected(&scans, "the view");
+    wait_connected(&attitude, "the view");
+    wait_connected(&heartbeats, "the view");
     let (yaw, pitch) = (0.3f64, 0.2f64);
     let q = JplQuat::from_yaw_pitch_roll(yaw, pitch, 0.0);
     let att = AttitudeEstimate {
@@ -327,12 +288,7 @@ fn client(python: &str, port: u16, args: &[&str]) -> Command {
 #[test]
 fn a_stalled_client_and_a_subscription_flood_neither_block_nor_grow_the_view() {
     let python = python_with_peers();
-    let mut ipc: IpcConfig = config_dir().load("ipc.toml").unwrap();
-    ipc.prefix = format!("t{}vslow_", std::process::id());
-    let mut ns = Namespace {
-        ipc,
-        children: Vec::new(),
-    };
+    let mut ns = Namespace::new("vslow");
     // Every camera frame served, 64 messages queued per client: at most ~20 MB held for one
     // stalled client.
     let port = start_view(&mut ns, &["--camera-every", "1", "--backlog", "64"]);
@@ -341,8 +297,8 @@ fn a_stalled_client_and_a_subscription_flood_neither_block_nor_grow_the_view() {
     let rt = Runtime::observer("view-slow-pub", &ns.ipc).unwrap();
     let camera = rt.publisher(&topics::CAMERA).unwrap();
     let scans = rt.publisher(&topics::LASER_SCAN).unwrap();
-    wait_connected(&camera);
-    wait_connected(&scans);
+    wait_connected(&camera, "the view");
+    wait_connected(&scans, "the view");
     let publish = |n: u32| {
         for i in 0..n {
             let mut f = camera.loan().unwrap();
