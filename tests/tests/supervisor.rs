@@ -419,11 +419,16 @@ fn the_supervisor_notifies_systemd_ready_status_and_watchdog() {
     };
     drain(&mut lines, Duration::from_millis(200));
     rig.wait_chain_up();
+    // The rhythm is measured once the set is up: while it starts, the loop forks three children
+    // in one step (on a loaded machine 60-75 ms each), and the datagrams sent while the test waited
+    // for the chain queue in the socket and are stamped when read. Only a continuous drain's
+    // arrival times show the feeding rhythm.
+    let continuous = lines.len();
     drain(&mut lines, Duration::from_millis(1200));
     let text: Vec<&str> = lines.iter().map(|(_, l)| l.as_str()).collect();
     assert_eq!(text.iter().filter(|l| **l == "READY=1").count(), 1, "{text:?}");
     assert!(text.contains(&"STATUS=3/3 running, permit granted"), "{text:?}");
-    let feeds: Vec<std::time::Instant> = lines
+    let feeds: Vec<std::time::Instant> = lines[continuous..]
         .iter()
         .filter(|(_, l)| l == "WATCHDOG=1")
         .map(|(t, _)| *t)
