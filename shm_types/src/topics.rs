@@ -163,6 +163,16 @@ pub const LIFECYCLE_REQUEST: Topic<LifecycleRequest> = Topic::new(
 );
 pub const LIFECYCLE_RESPONSE: Topic<LifecycleResponse> =
     Topic::new("system/lifecycle_response", Qos::system(16));
+/// Operator commands (stop, climb) for the supervisor: from the ground-station link and local
+/// tools, so more than one publisher.
+pub const OPERATOR_REQUEST: Topic<OperatorRequest> = Topic::new(
+    "system/operator_request",
+    Qos {
+        max_publishers: 4,
+        ..Qos::system(8)
+    },
+);
+pub const OPERATOR_RESPONSE: Topic<OperatorResponse> = Topic::new("system/operator_response", Qos::system(8));
 pub const SIM_TRUTH: Topic<SimTruth> = Topic::new("sim/truth", Qos::sensor(32));
 pub const SIM_FAULT: Topic<SimFault> = Topic::new(
     "sim/fault",
@@ -204,6 +214,8 @@ pub fn visit_all<V: TopicVisitor>(v: &mut V) -> Result<(), V::Error> {
     v.visit(&LATENCY)?;
     v.visit(&LIFECYCLE_REQUEST)?;
     v.visit(&LIFECYCLE_RESPONSE)?;
+    v.visit(&OPERATOR_REQUEST)?;
+    v.visit(&OPERATOR_RESPONSE)?;
     v.visit(&SIM_TRUTH)?;
     v.visit(&SIM_FAULT)?;
     v.visit(&SIM_DEVICES)?;

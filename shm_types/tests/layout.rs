@@ -46,6 +46,8 @@ pinned! {
     LatencySnapshot => (8296, 8, "stair.LatencySnapshot.v2"),
     LifecycleRequest => (48, 8, "stair.LifecycleRequest.v1"),
     LifecycleResponse => (48, 8, "stair.LifecycleResponse.v1"),
+    OperatorRequest => (48, 8, "stair.OperatorRequest.v1"),
+    OperatorResponse => (16, 8, "stair.OperatorResponse.v1"),
     SimTruth => (112, 8, "stair.SimTruth.v2"),
     SimFault => (56, 8, "stair.SimFault.v1"),
     SimDevices => (160, 1, "stair.SimDevices.v1"),
@@ -107,7 +109,7 @@ fn every_topic_is_visited_once_with_a_sane_qos() {
         "duplicate topic names: {:?}",
         names.0
     );
-    assert_eq!(names.0.len(), 19);
+    assert_eq!(names.0.len(), 21);
     assert_eq!(
         topics::TRACK_COMMAND.qos.max_publishers,
         1,

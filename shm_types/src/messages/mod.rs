@@ -47,6 +47,8 @@ macro_rules! with_topic_messages {
             LatencySnapshot,
             LifecycleRequest,
             LifecycleResponse,
+            OperatorRequest,
+            OperatorResponse,
             SimTruth,
             SimFault,
             SimDevices,

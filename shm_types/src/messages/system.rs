@@ -233,6 +233,60 @@ pub struct LifecycleResponse {
     pub _reserved: [u8; 6],
 }
 
+/// An operator's command to the set, from the ground station (the `link` process) or a local
+/// tool. It goes to the supervisor, which alone decides: a command never reaches the controller
+/// or the actuator gate directly, and a climb is only driven under a granted drive permit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("stair.OperatorRequest.v1")]
+#[repr(C)]
+pub struct OperatorRequest {
+    /// Unique per sender (the answer carries it back; a repeated id is answered, not redone).
+    pub request_id: u64,
+    /// Who sent it (the ground station's user, or the tool's name), for the log.
+    pub origin: FixedName,
+    pub command: OperatorCommand,
+    pub _reserved: [u8; 7],
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("stair.OperatorCommand.v1")]
+#[repr(C)]
+pub struct OperatorCommand(pub u8);
+
+impl OperatorCommand {
+    /// Revoke the drive permit and deactivate the controller, and keep them so until a CLIMB.
+    pub const STOP: Self = Self(0);
+    /// Lift a STOP and begin a climb from where the robot stands: the controller's sequence is
+    /// reset, then activated, and the permit is granted once the chain is healthy.
+    pub const CLIMB: Self = Self(1);
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::STOP => "stop",
+            Self::CLIMB => "climb",
+            _ => "unknown",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<Self> {
+        [Self::STOP, Self::CLIMB].into_iter().find(|c| c.name() == name)
+    }
+}
+
+/// The supervisor's answer to an [`OperatorRequest`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("stair.OperatorResponse.v1")]
+#[repr(C)]
+pub struct OperatorResponse {
+    pub request_id: u64,
+    pub command: OperatorCommand,
+    /// 1 when the command was taken (0: unknown command, or the set has no drive chain).
+    pub accepted: u8,
+    /// 1 while the operator's STOP holds the permit revoked.
+    pub held: u8,
+    pub _reserved: [u8; 5],
+}
+
 /// The small payload of `stairctl bench ipc`: 64 bytes, the size of a typical sensor sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
 #[type_name("stair.BenchSmall.v1")]

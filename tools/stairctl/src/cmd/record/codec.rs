@@ -108,6 +108,8 @@ written_as_themselves!(
     LatencySnapshot,
     LifecycleRequest,
     LifecycleResponse,
+    OperatorRequest,
+    OperatorResponse,
     SimTruth,
     SimFault,
     SimDevices,

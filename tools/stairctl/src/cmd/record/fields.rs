@@ -189,7 +189,8 @@ newtypes!(
     ObservationStatus,
     ProcessState,
     LatencyKind,
-    LifecycleCommand
+    LifecycleCommand,
+    OperatorCommand
 );
 
 /// The field's value: the field itself, or the expression given after `=>`.
@@ -284,6 +285,8 @@ objects! {
     } skip { _reserved, _reserved2 };
     LifecycleRequest { target, request_id, command } skip { _reserved };
     LifecycleResponse { process, request_id, state, accepted } skip { _reserved };
+    OperatorRequest { request_id, origin, command } skip { _reserved };
+    OperatorResponse { request_id, command, accepted, held } skip { _reserved };
     SimTruth {
         t_s, position_m, heading_rad, pitch_rad, roll_rad, yaw_rate_rad_s, speed_m_s, d_left_m,
         d_right_m, progress_m, wall_contacts, phase, motor_command_counts
