@@ -1,15 +1,11 @@
 //! `stairctl latency [--watch] [--json] [--hlog FILE]`: the latency histograms of every process,
 //! merged from their live snapshots.
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
 use hdrhistogram::Histogram;
-use serde::Serialize;
-use shm_types::{LatencySnapshot, topics};
-use stair_runtime::LatencySummary;
-use stair_runtime::telemetry::decode_snapshot;
+use shm_types::topics;
 
 use super::observe::{collect, observer};
 
@@ -30,88 +26,25 @@ pub struct Args {
     config: Option<PathBuf>,
 }
 
-/// (process, kind, channel) -> the cumulative histogram.
-pub type Latest = BTreeMap<(String, &'static str, String), Histogram<u64>>;
+pub use stair_telemetry::latency::{LatencyBook, Latest, Percentiles, Row, rows};
 
-/// The newest snapshot of every histogram of every process instance, merged over instances: a
-/// restarted process starts its histograms from zero (a new `started_ns`), and what its previous
-/// instance measured still counts.
-#[derive(Debug, Default)]
-pub struct LatencyBook {
-    instances: BTreeMap<(String, &'static str, String), BTreeMap<u64, Instance>>,
-    pub undecodable: u64,
-}
-
-/// One process instance's cumulative histogram and the window it covers (CLOCK_MONOTONIC ns of the
-/// set: world time under a real-time factor).
-#[derive(Debug, Clone)]
-struct Instance {
-    histogram: Histogram<u64>,
-    since_ns: u64,
-    taken_ns: u64,
-}
-
-impl LatencyBook {
-    pub fn add(&mut self, s: &LatencySnapshot) {
-        match decode_snapshot(s) {
-            Ok(histogram) => {
-                self.instances
-                    .entry((
-                        s.process.as_str().into(),
-                        s.kind.name(),
-                        s.channel.as_str().into(),
-                    ))
-                    .or_default()
-                    .insert(
-                        s.started_ns,
-                        Instance {
-                            histogram,
-                            since_ns: s.since_ns.min(s.taken_ns),
-                            taken_ns: s.taken_ns,
-                        },
-                    );
-            }
-            Err(_) => self.undecodable += 1,
-        }
-    }
-
-    /// Every histogram, its instances added together.
-    pub fn merged(&self) -> Latest {
-        self.instances
-            .iter()
-            .filter_map(|(key, by_instance)| {
-                let mut it = by_instance.values();
-                let mut sum = it.next()?.histogram.clone();
-                for i in it {
-                    // Same bounds and precision in every process (telemetry::new_histogram), so
-                    // adding cannot fail; a histogram that somehow does is left out, not guessed.
-                    sum.add(&i.histogram).ok()?;
-                }
-                Some((key.clone(), sum))
+/// One entry per histogram and process instance, with its window, in order of window start
+/// (readers of interval logs expect ascending timestamps).
+fn entries(book: &LatencyBook) -> Vec<HlogEntry<'_>> {
+    let mut v: Vec<HlogEntry<'_>> = book
+        .instances()
+        .flat_map(|((process, kind, channel), by_instance)| {
+            by_instance.values().map(move |i| HlogEntry {
+                tag: format!("{process}/{kind}/{channel}").replace([' ', ',', '='], "_"),
+                since_ns: i.since_ns,
+                taken_ns: i.taken_ns,
+                histogram: &i.histogram,
             })
-            .collect()
-    }
-
-    /// One entry per histogram and process instance, with its window, in order of window start
-    /// (readers of interval logs expect ascending timestamps).
-    fn entries(&self) -> Vec<HlogEntry<'_>> {
-        let mut v: Vec<HlogEntry<'_>> = self
-            .instances
-            .iter()
-            .flat_map(|((process, kind, channel), by_instance)| {
-                by_instance.values().map(move |i| HlogEntry {
-                    tag: format!("{process}/{kind}/{channel}").replace([' ', ',', '='], "_"),
-                    since_ns: i.since_ns,
-                    taken_ns: i.taken_ns,
-                    histogram: &i.histogram,
-                })
-            })
-            .collect();
-        v.sort_by(|a, b| (a.since_ns, &a.tag).cmp(&(b.since_ns, &b.tag)));
-        v
-    }
+        })
+        .collect();
+    v.sort_by(|a, b| (a.since_ns, &a.tag).cmp(&(b.since_ns, &b.tag)));
+    v
 }
-
 #[derive(Debug)]
 struct HlogEntry<'a> {
     tag: String,
@@ -145,55 +78,17 @@ impl ClockPair {
     }
 }
 
-#[derive(Debug, Serialize)]
-pub struct Row {
-    pub process: String,
-    pub kind: &'static str,
-    pub channel: String,
-    #[serde(flatten)]
-    pub percentiles: Percentiles,
-}
-
-/// Count and percentiles of one histogram, µs: how every tool reports a latency.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct Percentiles {
-    pub count: u64,
-    pub p50_us: f64,
-    pub p99_us: f64,
-    pub p999_us: f64,
-    pub max_us: f64,
-}
-
-impl From<LatencySummary> for Percentiles {
-    fn from(s: LatencySummary) -> Self {
-        Self {
-            count: s.count,
-            p50_us: s.p50_us,
-            p99_us: s.p99_us,
-            p999_us: s.p999_us,
-            max_us: s.max_us,
-        }
-    }
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
     let rt = observer(args.config.as_deref(), "latency")?;
     let sub = rt.subscriber(&topics::LATENCY, None)?;
     let mut book = LatencyBook::default();
     loop {
         collect(&sub, Duration::from_millis(args.window_ms), |s| book.add(s))?;
-        let latest = book.merged();
-        let undecodable = book.undecodable;
-        let rows = rows(&latest);
+        let report = book.report();
         if args.json {
-            println!(
-                "{}",
-                serde_json::to_string(
-                    &serde_json::json!({ "histograms": rows, "undecodable": undecodable })
-                )?
-            );
+            println!("{}", serde_json::to_string(&report)?);
         } else {
-            print_table(&rows);
+            print_table(&report.histograms);
         }
         if let Some(path) = &args.hlog {
             write_hlog(path, &book)?;
@@ -202,18 +97,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             return Ok(());
         }
     }
-}
-
-pub fn rows(latest: &Latest) -> Vec<Row> {
-    latest
-        .iter()
-        .map(|((process, kind, channel), h)| Row {
-            process: process.clone(),
-            kind,
-            channel: channel.clone(),
-            percentiles: LatencySummary::of(h).into(),
-        })
-        .collect()
 }
 
 pub fn print_table(rows: &[Row]) {
@@ -260,7 +143,7 @@ pub fn write_hlog(path: &std::path::Path, book: &LatencyBook) -> anyhow::Result<
 fn write_hlog_to(out: &mut impl std::io::Write, book: &LatencyBook, now: ClockPair) -> anyhow::Result<()> {
     use hdrhistogram::serialization::V2DeflateSerializer;
     use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
-    let entries = book.entries();
+    let entries = entries(book);
     let first = entries.first().map_or(now.monotonic_ns, |e| e.since_ns);
     let base = Duration::from_millis(now.unix_of(first).as_millis() as u64);
     let mut serializer = V2DeflateSerializer::new();
@@ -285,7 +168,7 @@ mod tests {
     use std::path::{Path, PathBuf};
     use std::process::Command;
 
-    use shm_types::LatencyKind;
+    use shm_types::{LatencyKind, LatencySnapshot};
     use stair_runtime::Telemetry;
 
     use super::*;
@@ -441,7 +324,7 @@ print(json.dumps({"start_time_s": reader.get_start_time_sec()}))
             .collect();
         let unix0 = NOW.unix.as_secs_f64() - 200.0;
         assert_eq!(read.last().unwrap()["start_time_s"].as_f64(), Some(unix0 + 100.5));
-        let entries = book.entries();
+        let entries = entries(&book);
         assert_eq!(read.len() - 1, entries.len());
         for (r, e) in read.iter().zip(&entries) {
             let near = |key: &str, want: f64| {

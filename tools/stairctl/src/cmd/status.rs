@@ -4,10 +4,10 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use serde::Serialize;
-use shm_types::{Heartbeat, SourceId, topics};
+use shm_types::{Heartbeat, topics};
 use stair_config::processes::ProcessSet;
 use stair_runtime::clock;
+use stair_telemetry::{HeartbeatWindow, Loss, ProcessStatus};
 
 use super::observe::{collect, observer};
 
@@ -26,67 +26,6 @@ pub struct Args {
     config: Option<PathBuf>,
 }
 
-#[derive(Debug, Serialize)]
-struct ProcessStatus {
-    name: String,
-    pid: u32,
-    cores: Vec<usize>,
-    state: &'static str,
-    restarts: u64,
-    heartbeat_age_ms: f64,
-    rate_in_hz: f64,
-    rate_out_hz: f64,
-    rejected: u64,
-    deadline_misses: u64,
-    counters: BTreeMap<String, u64>,
-    /// Samples this process's subscribers lost, by topic and publisher.
-    losses: Vec<Loss>,
-}
-
-/// The samples one process lost of one topic from one publisher.
-#[derive(Debug, Serialize)]
-struct Loss {
-    topic: String,
-    /// The publishing process's name (`#` and the source id in hex when no heartbeat names it).
-    publisher: String,
-    lost: u64,
-}
-
-/// The losses a heartbeat reports, the publishers named after the processes seen.
-fn losses(hb: &Heartbeat, names: &BTreeMap<u32, String>) -> Vec<Loss> {
-    let mut rows: Vec<Loss> = hb
-        .losses
-        .iter()
-        .filter(|l| !l.topic.is_empty())
-        .map(|l| Loss {
-            topic: l.topic.as_str().to_string(),
-            publisher: names
-                .get(&l.source.0)
-                .cloned()
-                .unwrap_or_else(|| format!("#{:08x}", l.source.0)),
-            lost: l.lost,
-        })
-        .collect();
-    // Pairs beyond the heartbeat's table are only in the total; show them as such, not as nothing.
-    let total = hb
-        .counters
-        .iter()
-        .find(|c| c.name.as_str() == "samples_lost")
-        .map_or(0, |c| c.value);
-    let listed: u64 = rows.iter().map(|l| l.lost).sum();
-    if total > listed {
-        rows.push(Loss {
-            topic: "(other)".into(),
-            publisher: "(other)".into(),
-            lost: total - listed,
-        });
-    }
-    rows
-}
-
-/// Per process: first and last heartbeat seen in a window, with their publish times.
-type Seen = BTreeMap<String, (Heartbeat, u64, Heartbeat, u64)>;
-
 pub fn run(args: Args) -> anyhow::Result<()> {
     let rt = observer(args.config.as_deref(), "status")?;
     let sub = rt.subscriber(&topics::HEARTBEAT, None)?;
@@ -94,14 +33,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.watch {
         return watch(&sub, window, &deadlines(args.config.as_deref()));
     }
-    let rows = rows(&listen(&sub, window)?, clock::monotonic_ns());
+    let report = listen(&sub, window)?.report(clock::monotonic_ns());
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&serde_json::json!({ "processes": rows }))?
-        );
+        println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
+    let rows = report.processes;
     if rows.is_empty() {
         println!(
             "no process of the set is running (no heartbeat in {} ms)",
@@ -119,46 +56,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 /// Every heartbeat of `window`.
-fn listen(sub: &stair_runtime::Subscriber<Heartbeat>, window: Duration) -> anyhow::Result<Seen> {
-    let mut seen = Seen::new();
-    collect(sub, window, |s| {
-        let t = s.header().published_ns;
-        seen.entry(s.process.as_str().to_string())
-            .and_modify(|e| (e.2, e.3) = (**s, t))
-            .or_insert((**s, t, **s, t));
-    })?;
+fn listen(sub: &stair_runtime::Subscriber<Heartbeat>, window: Duration) -> anyhow::Result<HeartbeatWindow> {
+    let mut seen = HeartbeatWindow::default();
+    collect(sub, window, |s| seen.observe(s, s.header().published_ns))?;
     Ok(seen)
-}
-
-/// The rows of the processes seen, at `now` (CLOCK_MONOTONIC ns).
-fn rows(seen: &Seen, now: u64) -> Vec<ProcessStatus> {
-    let restarts = supervisor_restarts(seen);
-    let names: BTreeMap<u32, String> = seen.keys().map(|n| (SourceId::of(n).0, n.clone())).collect();
-    seen.iter()
-        .map(|(name, (first, t0, last, t1))| {
-            let dt = (t1 - t0) as f64 / 1e9;
-            let rate = |a: u64, b: u64| if dt > 0.0 { (b - a) as f64 / dt } else { 0.0 };
-            ProcessStatus {
-                name: name.clone(),
-                pid: last.pid,
-                cores: (0..64).filter(|c| last.core_mask & (1 << c) != 0).collect(),
-                state: last.state.name(),
-                restarts: restarts.get(name).copied().unwrap_or(0),
-                heartbeat_age_ms: now.saturating_sub(*t1) as f64 / 1e6,
-                rate_in_hz: rate(first.samples_in, last.samples_in),
-                rate_out_hz: rate(first.samples_out, last.samples_out),
-                rejected: last.rejected,
-                deadline_misses: last.deadline_misses,
-                counters: last
-                    .counters
-                    .iter()
-                    .filter(|c| !c.name.is_empty())
-                    .map(|c| (c.name.as_str().to_string(), c.value))
-                    .collect(),
-                losses: losses(last, &names),
-            }
-        })
-        .collect()
 }
 
 /// Why a row is highlighted in `--watch`.
@@ -321,17 +222,15 @@ fn watch(
     use iceoryx2_bb_posix::signal::SignalHandler;
     use std::io::{IsTerminal, Write};
     let colour = std::io::stdout().is_terminal();
-    let mut last: Seen = Seen::new();
+    let mut last = HeartbeatWindow::default();
     let mut baseline: Option<BTreeMap<String, u64>> = None;
     let mut out = std::io::stdout();
     // The alternate screen, as top uses: the shell's screen comes back on exit.
     write!(out, "\x1b[?1049h\x1b[?25l")?;
     let result = (|| -> anyhow::Result<()> {
         while !SignalHandler::termination_requested() {
-            for (name, e) in listen(sub, window)? {
-                last.insert(name, e);
-            }
-            let rows = rows(&last, clock::monotonic_ns());
+            last.update(listen(sub, window)?);
+            let rows = last.report(clock::monotonic_ns()).processes;
             let base =
                 baseline.get_or_insert_with(|| rows.iter().map(|r| (r.name.clone(), r.restarts)).collect());
             for r in &rows {
@@ -353,18 +252,6 @@ fn watch(
     result
 }
 
-/// The supervisor reports restarts as counters named `restart:<process>` in its own heartbeat.
-fn supervisor_restarts(seen: &BTreeMap<String, (Heartbeat, u64, Heartbeat, u64)>) -> BTreeMap<String, u64> {
-    seen.get("supervisor")
-        .map(|(_, _, hb, _)| {
-            hb.counters
-                .iter()
-                .filter_map(|c| Some((c.name.as_str().strip_prefix("restart:")?.to_string(), c.value)))
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -374,7 +261,7 @@ mod tests {
             name: name.into(),
             pid: 42,
             cores: vec![1],
-            state: "active",
+            state: "active".into(),
             restarts,
             heartbeat_age_ms: age_ms,
             rate_in_hz: 1000.0,
