@@ -50,6 +50,12 @@ pub struct SupervisorSettings {
     pub restart_limits: RestartLimits,
     /// The estimator -> controller chain and the drive permit; without it no permit is granted.
     pub drive_chain: Option<DriveChain>,
+    /// Start held, as after an operator's STOP: the controller stays inactive and no permit is
+    /// granted until an operator's CLIMB (`system/operator_request`). False: the climb starts as
+    /// soon as the chain is up. A robot wants true (a restarted supervisor then also waits for the
+    /// operator); needs a `drive_chain`.
+    #[serde(default)]
+    pub hold_at_start: bool,
 }
 
 /// How often a failing process is restarted before the supervisor gives up on it.
@@ -255,6 +261,11 @@ impl Validate for SupervisorSettings {
         if let Some(chain) = &self.drive_chain {
             v.section("drive_chain", chain);
         }
+        v.ensure(
+            "hold_at_start",
+            !self.hold_at_start || self.drive_chain.is_some(),
+            "needs a [supervisor.drive_chain]: without one there is no climb to hold",
+        );
     }
 }
 
@@ -348,5 +359,80 @@ impl Validate for ProcessSpec {
         if let Some(limits) = &self.restart_limits {
             v.section("restart_limits", limits);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+
+    const SET: &str = r#"
+[runtime]
+heartbeat_period_ms = 50
+latency_snapshot_period_ms = 1000
+lock_memory = false
+
+[supervisor]
+tick_period_ms = 10
+startup_timeout_ms = 1000
+node_scan_period_ms = 100
+adopt_window_ms = 100
+lifecycle_retry_ms = 100
+stop_timeout_ms = 1000
+HOLD
+
+[supervisor.restart_limits]
+backoff_initial_ms = 20
+backoff_max_ms = 160
+max_restarts = 3
+window_ms = 10000
+
+CHAIN
+
+[[process]]
+name = "estimator"
+executable = "estimator"
+heartbeat_deadline_ms = 100
+lifecycle = true
+
+[[process]]
+name = "controller"
+executable = "controller"
+heartbeat_deadline_ms = 150
+lifecycle = true
+"#;
+
+    const CHAIN: &str = r#"[supervisor.drive_chain]
+estimator = "estimator"
+controller = "controller"
+estimator_ok_timeout_ms = 300
+estimator_degraded_timeout_ms = 1500
+permit_validity_ms = 200
+permit_renew_period_ms = 50"#;
+
+    fn parse(hold: &str, chain: &str) -> Result<ProcessSet, crate::ConfigError> {
+        let text = SET.replace("HOLD", hold).replace("CHAIN", chain);
+        crate::parse(Path::new("processes.toml"), &text)
+    }
+
+    #[test]
+    fn hold_at_start_defaults_to_false_and_is_read() {
+        assert!(!parse("", CHAIN).unwrap().supervisor.hold_at_start);
+        assert!(
+            parse("hold_at_start = true", CHAIN)
+                .unwrap()
+                .supervisor
+                .hold_at_start
+        );
+        assert!(parse("hold_at_start = 1", CHAIN).is_err(), "a boolean");
+        assert!(parse("hold_at_start = false", "").is_ok());
+    }
+
+    #[test]
+    fn hold_at_start_needs_a_drive_chain() {
+        let e = parse("hold_at_start = true", "").unwrap_err().to_string();
+        assert!(e.contains("supervisor.hold_at_start"), "{e}");
     }
 }
