@@ -4,6 +4,11 @@
 //! The state is learnt from two sources, the answers to requests and the process's heartbeats; the
 //! newer one (by its publish time) wins, so a heartbeat sent just before a command was carried out
 //! cannot undo what the answer reported.
+//!
+//! Besides the state it is moved towards, a process can be asked for one RESET (an operator's
+//! CLIMB starts the controller's sequence over): sent once nothing else is in flight and the
+//! process is configured, retried with its id until answered, never countermanded (its answer
+//! leaves the process inactive either way).
 
 use shm_types::{LifecycleCommand, ProcessState};
 
@@ -49,6 +54,8 @@ pub struct ManagedLifecycle {
     in_flight: Option<InFlight>,
     /// After a refusal, nothing is sent before this time.
     hold_until: u64,
+    /// A RESET is asked for and not yet sent (or was refused, to be asked again).
+    reset_wanted: bool,
 }
 
 impl ManagedLifecycle {
@@ -59,12 +66,26 @@ impl ManagedLifecycle {
             observed_at: 0,
             in_flight: None,
             hold_until: 0,
+            reset_wanted: false,
         }
     }
 
-    /// A new instance of the process (started, restarted, adopted): nothing is known of it.
+    /// A new instance of the process (started, restarted, adopted): nothing is known of it, and a
+    /// RESET asked of the previous one is forgotten (a new process starts from scratch anyway).
     pub fn reset(&mut self) {
         *self = Self::new(self.retry_ns);
+    }
+
+    /// Ask the process for one RESET (drop its state and start over), sent by [`step`](Self::step)
+    /// as soon as nothing else is in flight and the process is configured. Asking again before it
+    /// was sent still sends one.
+    pub fn request_reset(&mut self) {
+        self.reset_wanted = true;
+    }
+
+    /// A RESET is asked for and not yet answered.
+    pub fn reset_pending(&self) -> bool {
+        self.reset_wanted || self.in_flight_command() == Some(LifecycleCommand::RESET)
     }
 
     pub fn observed(&self) -> ProcessState {
@@ -76,9 +97,10 @@ impl ManagedLifecycle {
         self.in_flight.map(|f| f.command)
     }
 
-    /// Active and not being deactivated: what the drive permit requires of the controller.
+    /// Active and not being deactivated or reset: what the drive permit requires of the controller.
     pub fn is_active(&self) -> bool {
         self.observed == ProcessState::ACTIVE
+            && !self.reset_pending()
             && self
                 .in_flight
                 .is_none_or(|f| f.command != LifecycleCommand::DEACTIVATE)
@@ -107,15 +129,17 @@ impl ManagedLifecycle {
         at_ns: u64,
         now_ns: u64,
     ) -> Answered {
-        if self.in_flight.is_none_or(|f| f.request_id != request_id) {
+        let Some(f) = self.in_flight.filter(|f| f.request_id == request_id) else {
             return Answered::Stale;
-        }
+        };
         self.in_flight = None;
         self.observe(state, at_ns);
         if accepted {
             Answered::Done(state)
         } else {
             self.hold_until = now_ns + self.retry_ns;
+            // A refused RESET is asked for again (with a new id) after the retry period.
+            self.reset_wanted |= f.command == LifecycleCommand::RESET;
             Answered::Refused(state)
         }
     }
@@ -123,6 +147,19 @@ impl ManagedLifecycle {
     /// The request to send now to move the process towards `want`, if any. `next_id` hands out
     /// request ids unique across the supervisor's lifetime.
     pub fn step(&mut self, want: Want, now_ns: u64, next_id: &mut u64) -> Option<Request> {
+        // A RESET in flight is only retried: its answer leaves the process inactive, whatever is
+        // wanted now, and what is wanted next follows from that answer.
+        if let Some(f) = self.in_flight.filter(|f| f.command == LifecycleCommand::RESET) {
+            return self.retry_if_due(f, now_ns);
+        }
+        let configured = matches!(
+            self.observed,
+            ProcessState::INACTIVE | ProcessState::ACTIVE | ProcessState::DEGRADED
+        );
+        if self.reset_wanted && configured && self.in_flight.is_none() && now_ns >= self.hold_until {
+            self.reset_wanted = false;
+            return Some(self.send(LifecycleCommand::RESET, now_ns, next_id));
+        }
         let mut wanted = command_towards(self.observed, want);
         // An activation still in flight must be countermanded, not merely forgotten: the process
         // may carry it out after we stopped wanting it.
@@ -136,18 +173,24 @@ impl ManagedLifecycle {
         match (self.in_flight, wanted) {
             (Some(f), Some(c)) if f.command != c => Some(self.send(c, now_ns, next_id)),
             // In flight and still wanted (or already reached as far as heartbeats tell): retried
-            // until answered, with the same id so the process does not carry it out twice.
-            (Some(f), _) => (now_ns.saturating_sub(f.sent_at) >= self.retry_ns).then(|| {
-                self.in_flight = Some(InFlight { sent_at: now_ns, ..f });
-                Request {
-                    request_id: f.request_id,
-                    command: f.command,
-                    retry: true,
-                }
-            }),
+            // until answered.
+            (Some(f), _) => self.retry_if_due(f, now_ns),
             (None, Some(c)) if now_ns >= self.hold_until => Some(self.send(c, now_ns, next_id)),
             (None, _) => None,
         }
+    }
+
+    /// The request in flight again once the retry period has passed, with the same id so the
+    /// process does not carry it out twice (it replays its answer to a repeated id).
+    fn retry_if_due(&mut self, f: InFlight, now_ns: u64) -> Option<Request> {
+        (now_ns.saturating_sub(f.sent_at) >= self.retry_ns).then(|| {
+            self.in_flight = Some(InFlight { sent_at: now_ns, ..f });
+            Request {
+                request_id: f.request_id,
+                command: f.command,
+                retry: true,
+            }
+        })
     }
 
     fn send(&mut self, command: LifecycleCommand, now_ns: u64, next_id: &mut u64) -> Request {
@@ -281,6 +324,66 @@ mod tests {
             m.step(Want::Inactive, 0, &mut id).unwrap().command,
             LifecycleCommand::CONFIGURE
         );
+    }
+
+    #[test]
+    fn a_reset_waits_for_the_request_in_flight_and_is_retried_with_its_id() {
+        let (mut m, mut id) = managed();
+        m.observe(ProcessState::INACTIVE, 1);
+        let a = m.step(Want::Active, 0, &mut id).unwrap();
+        assert_eq!(a.command, LifecycleCommand::ACTIVATE);
+        m.request_reset();
+        assert!(m.reset_pending());
+        assert_eq!(
+            m.step(Want::Active, MS, &mut id),
+            None,
+            "the activation is in flight"
+        );
+        m.answer(a.request_id, ProcessState::ACTIVE, true, 2 * MS, 2 * MS);
+        assert!(!m.is_active(), "a reset asked for: not active for the permit");
+        let r = m.step(Want::Active, 3 * MS, &mut id).unwrap();
+        assert_eq!((r.command, r.retry), (LifecycleCommand::RESET, false));
+        assert!(!m.is_active(), "a reset in flight: not active for the permit");
+        // Neither wanting the process inactive nor active countermands it: only retried.
+        assert_eq!(m.step(Want::Inactive, 4 * MS, &mut id), None);
+        let again = m.step(Want::Active, 103 * MS, &mut id).unwrap();
+        assert_eq!(
+            (again.request_id, again.command, again.retry),
+            (r.request_id, LifecycleCommand::RESET, true)
+        );
+        m.answer(r.request_id, ProcessState::INACTIVE, true, 104 * MS, 104 * MS);
+        assert!(!m.reset_pending());
+        let b = m.step(Want::Active, 105 * MS, &mut id).unwrap();
+        assert_eq!(b.command, LifecycleCommand::ACTIVATE, "then activated as usual");
+        m.answer(b.request_id, ProcessState::ACTIVE, true, 106 * MS, 106 * MS);
+        assert!(m.is_active());
+        assert_eq!(m.step(Want::Active, 300 * MS, &mut id), None, "one reset only");
+    }
+
+    #[test]
+    fn a_reset_is_sent_only_to_a_configured_process_and_asked_again_when_refused() {
+        let (mut m, mut id) = managed();
+        m.request_reset();
+        let c = m.step(Want::Active, 0, &mut id).unwrap();
+        assert_eq!(c.command, LifecycleCommand::CONFIGURE, "configured first");
+        m.answer(c.request_id, ProcessState::INACTIVE, true, MS, MS);
+        let r = m.step(Want::Active, 2 * MS, &mut id).unwrap();
+        assert_eq!(r.command, LifecycleCommand::RESET);
+        assert_eq!(
+            m.answer(r.request_id, ProcessState::INACTIVE, false, 3 * MS, 3 * MS),
+            Answered::Refused(ProcessState::INACTIVE)
+        );
+        assert!(m.reset_pending());
+        assert_eq!(
+            m.step(Want::Active, 50 * MS, &mut id),
+            None,
+            "the retry period first"
+        );
+        let again = m.step(Want::Active, 103 * MS, &mut id).unwrap();
+        assert_eq!(again.command, LifecycleCommand::RESET);
+        assert!(again.request_id > r.request_id && !again.retry);
+        m.reset();
+        assert!(!m.reset_pending(), "a new instance starts from scratch");
     }
 
     #[test]
