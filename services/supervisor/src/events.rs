@@ -1,7 +1,7 @@
 //! The supervisor's vocabulary: what the shell tells the decisions ([`Event`]), what the decisions
 //! ask of the shell ([`Action`]), and what is told to the operator ([`Report`]).
 
-use shm_types::{DrivePermit, EstimatorStatus, LifecycleCommand, ProcessState};
+use shm_types::{DrivePermit, EstimatorStatus, FixedName, LifecycleCommand, OperatorCommand, ProcessState};
 
 use crate::restart::Ended;
 
@@ -38,6 +38,13 @@ pub enum Event {
     },
     /// An attitude estimate's status, published at `at_ns`.
     Attitude { status: EstimatorStatus, at_ns: u64 },
+    /// An operator's request (`system/operator_request`) from `origin`, published at `at_ns`.
+    Operator {
+        origin: FixedName,
+        request_id: u64,
+        command: OperatorCommand,
+        at_ns: u64,
+    },
 }
 
 /// Something the shell must do, in the order given.
@@ -56,6 +63,15 @@ pub enum Action {
     },
     /// Publish this drive permit.
     Permit(DrivePermit),
+    /// Answer an operator's request (`system/operator_response`); a repeated request is answered
+    /// again, alike.
+    OperatorAnswer {
+        request_id: u64,
+        command: OperatorCommand,
+        accepted: bool,
+        /// The operator's hold is in force after the request.
+        held: bool,
+    },
     /// Tell the operator.
     Report(Report),
 }
@@ -124,4 +140,33 @@ pub enum Report {
     Permit {
         granted: bool,
     },
+    /// An operator's request and what became of it (`held`: the hold in force after it).
+    Operator {
+        origin: FixedName,
+        request_id: u64,
+        command: OperatorCommand,
+        verdict: Verdict,
+        held: bool,
+        /// A request seen before (a client's retry): answered again, not carried out again.
+        repeat: bool,
+        /// From its publication to its handling, ns.
+        delay_ns: u64,
+    },
+}
+
+/// What the supervisor made of an operator's request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// Carried out.
+    Accepted,
+    /// Not a command the supervisor knows: refused, and counted as a rejected input.
+    UnknownCommand,
+    /// The set has no drive chain: there is no climb to stop or start.
+    NoDriveChain,
+}
+
+impl Verdict {
+    pub fn accepted(self) -> bool {
+        self == Self::Accepted
+    }
 }

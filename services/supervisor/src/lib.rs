@@ -4,7 +4,9 @@
 //! signs of life (its exit, reaped with `waitpid`; its iceoryx2 node's liveness; its heartbeat
 //! deadline, which also catches a process that is stopped or stuck rather than dead), restarts by
 //! policy with a backoff and a limit, sequences the lifecycle of the estimator and the controller,
-//! and grants the drive permit only while that chain is healthy.
+//! grants the drive permit only while that chain is healthy, and takes the operator's STOP and
+//! CLIMB (`system/operator_request`): a STOP holds the controller inactive and the permit revoked
+//! until a CLIMB, which resets the controller's climb sequence and lets the chain come up again.
 //!
 //! The decisions are a pure library, [`Supervisor`], driven by [`Event`]s with the time passed in
 //! and answering with [`Action`]s; [`shell`] is the thin part that spawns, reaps, signals and talks
@@ -16,11 +18,13 @@ pub mod chain;
 mod events;
 pub mod managed;
 pub mod notify;
+pub mod operator;
 pub mod permit;
 pub mod restart;
 mod set;
 pub mod shell;
 
+pub use events::Verdict;
 pub use restart::Ended;
 pub use set::{Action, Event, Instance, Phase, ProcId, Report, Supervisor};
 

@@ -38,6 +38,8 @@ pub struct SetStatus {
     pub gave_up: Vec<String>,
     /// `None`: the set has no drive chain.
     pub permit: Option<bool>,
+    /// An operator's STOP (or `hold_at_start`) holds the climb.
+    pub held: bool,
     /// Every process was started at least once.
     pub up: bool,
 }
@@ -65,12 +67,13 @@ impl SetStatus {
             finished,
             gave_up,
             permit: s.has_drive_chain().then(|| s.permit_granted()),
+            held: s.operator_held(),
             up: !never_started,
         }
     }
 
     /// The `STATUS=` line: "7/7 running, permit granted", "5/7 running, 1 starting, gave up on
-    /// acq-camera, permit revoked".
+    /// acq-camera, permit revoked", "7/7 running, held by operator" (the permit revoked by a STOP).
     pub fn line(&self) -> String {
         let mut parts = vec![format!("{}/{} running", self.running, self.total)];
         if self.starting > 0 {
@@ -83,6 +86,7 @@ impl SetStatus {
             parts.push(format!("gave up on {}", self.gave_up.join(" ")));
         }
         match self.permit {
+            Some(_) if self.held => parts.push("held by operator".into()),
             Some(true) => parts.push("permit granted".into()),
             Some(false) => parts.push("permit revoked".into()),
             None => {}
@@ -220,6 +224,7 @@ mod tests {
             finished: 0,
             gave_up: vec!["acq-camera".into()],
             permit: Some(false),
+            held: false,
             up: true,
         };
         assert_eq!(
@@ -234,5 +239,11 @@ mod tests {
             ..s
         };
         assert_eq!(all.line(), "7/7 running, permit granted");
+        let held = SetStatus {
+            permit: Some(false),
+            held: true,
+            ..all
+        };
+        assert_eq!(held.line(), "7/7 running, held by operator");
     }
 }

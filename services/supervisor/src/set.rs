@@ -1,18 +1,20 @@
 //! The supervisor's decisions for the whole set, as a pure state machine.
 //!
 //! The shell feeds it what happened ([`Event`]: a child started or ended, a heartbeat, a lifecycle
-//! answer, an attitude sample) with the time, and asks it on every tick what to do ([`Action`]:
-//! start, kill, send a lifecycle request, publish the permit, report). No clock, no I/O: every
-//! behaviour of the supervisor can be replayed from a list of events in a unit test.
+//! answer, an attitude sample, an operator's request) with the time, and asks it on every tick what
+//! to do ([`Action`]: start, kill, send a lifecycle request, publish the permit, answer the
+//! operator, report). No clock, no I/O: every behaviour of the supervisor can be replayed from a
+//! list of events in a unit test.
 
-use shm_types::ProcessState;
+use shm_types::{FixedName, OperatorCommand, ProcessState};
 use stair_config::processes::{ProcessSet, RestartPolicy};
 
-pub use crate::events::{Action, Event, ProcId, Report};
+pub use crate::events::{Action, Event, ProcId, Report, Verdict};
 
 use crate::chain::EstimatorWatch;
 use crate::managed::{Answered, ManagedLifecycle, Want};
 use crate::ms;
+use crate::operator::{self, OperatorHold};
 use crate::permit::PermitIssuer;
 use crate::restart::{Ended, RestartDecision, RestartTracker, policy_restarts};
 
@@ -98,6 +100,10 @@ pub struct Supervisor {
     startup_ns: u64,
     next_request_id: u64,
     queued: Vec<Action>,
+    /// Answers to operators, published after the tick's permit (a STOP is answered once the
+    /// revocation is on the wire).
+    answers: Vec<Action>,
+    operator: OperatorHold,
     stopping: bool,
     tick_period_ns: u64,
     last_tick: Option<u64>,
@@ -144,6 +150,7 @@ impl Supervisor {
                 reported_ok: false,
             })
         });
+        let held = s.hold_at_start && chain.is_some();
         Self {
             procs,
             chain,
@@ -152,6 +159,8 @@ impl Supervisor {
             // process replays its answer to a repeated id instead of carrying it out.
             next_request_id: now_ns,
             queued: Vec::new(),
+            answers: Vec::new(),
+            operator: OperatorHold::new(held),
             stopping: false,
             tick_period_ns: ms(s.tick_period_ms),
             last_tick: None,
@@ -194,6 +203,12 @@ impl Supervisor {
 
     pub fn permit_granted(&self) -> bool {
         self.chain.as_ref().is_some_and(|c| c.permit.is_granted())
+    }
+
+    /// An operator's STOP (or `hold_at_start`) holds the climb: the controller inactive, no
+    /// permit, until a CLIMB.
+    pub fn operator_held(&self) -> bool {
+        self.operator.held()
     }
 
     /// Processes given up on.
@@ -271,7 +286,70 @@ impl Supervisor {
                     c.watch.on_attitude(status, at_ns);
                 }
             }
+            Event::Operator {
+                origin,
+                request_id,
+                command,
+                at_ns,
+            } => self.operator_request(origin, request_id, command, now_ns.saturating_sub(at_ns)),
         }
+    }
+
+    /// An operator's request: carried out (or refused) and answered; a repeat is answered alike.
+    /// STOP holds the climb; CLIMB lifts the hold and asks the controller for a RESET, so its
+    /// climb sequence starts over once it is activated again.
+    fn operator_request(
+        &mut self,
+        origin: FixedName,
+        request_id: u64,
+        command: OperatorCommand,
+        delay_ns: u64,
+    ) {
+        let (answered, repeat) = match self.operator.recall(origin, request_id) {
+            Some(a) => (a, true),
+            None => {
+                let verdict = if ![OperatorCommand::STOP, OperatorCommand::CLIMB].contains(&command) {
+                    Verdict::UnknownCommand
+                } else if self.chain.is_none() {
+                    Verdict::NoDriveChain
+                } else {
+                    Verdict::Accepted
+                };
+                if verdict.accepted() {
+                    self.operator.set_held(command == OperatorCommand::STOP);
+                    if command == OperatorCommand::CLIMB
+                        && let Some(ctl) = self.chain.as_ref().map(|c| c.controller)
+                        && let Some(m) = &mut self.procs[ctl.0].managed
+                    {
+                        m.request_reset();
+                    }
+                }
+                let a = operator::Answered {
+                    origin,
+                    request_id,
+                    command,
+                    verdict,
+                    held: self.operator.held(),
+                };
+                self.operator.remember(a);
+                (a, false)
+            }
+        };
+        self.answers.push(Action::OperatorAnswer {
+            request_id,
+            command: answered.command,
+            accepted: answered.verdict.accepted(),
+            held: answered.held,
+        });
+        self.queued.push(Action::Report(Report::Operator {
+            origin,
+            request_id,
+            command: answered.command,
+            verdict: answered.verdict,
+            held: answered.held,
+            repeat,
+            delay_ns,
+        }));
     }
 
     fn adopt(&mut self, id: ProcId, pid: u32, now_ns: u64) {
@@ -292,7 +370,13 @@ impl Supervisor {
         });
         p.foreign_reported = None;
         if let Some(m) = &mut p.managed {
+            // A started process starts from scratch; an adopted one keeps its state, so a RESET
+            // asked for (an operator's CLIMB during the adoption window) still goes to it.
+            let keep_reset = adopted && m.reset_pending();
             m.reset();
+            if keep_reset {
+                m.request_reset();
+            }
         }
         if let Some(c) = self.chain.as_mut().filter(|c| c.estimator == id) {
             c.watch.new_instance(now_ns);
@@ -391,9 +475,9 @@ impl Supervisor {
         out.push(Action::Kill { id, pid });
     }
 
-    /// What to do at `now_ns`: reports of past events first, then the permit, the lifecycle
-    /// requests, and last the kills and starts (so a revocation is on the wire before the process
-    /// it depends on is killed).
+    /// What to do at `now_ns`: reports of past events first, then the permit, the answers to
+    /// operators, the lifecycle requests, and last the kills and starts (so a revocation is on the
+    /// wire before the process it depends on is killed, and before a STOP is answered).
     pub fn tick(&mut self, now_ns: u64) -> Vec<Action> {
         let now = now_ns;
         if let Some(last) = self.last_tick {
@@ -432,11 +516,12 @@ impl Supervisor {
         }
 
         let chain_ok = self.evaluate_chain(now, &mut processes);
+        let held = self.operator.held();
 
         for i in 0..self.procs.len() {
             let id = ProcId(i);
             let want = match &self.chain {
-                Some(c) if c.controller == id && !chain_ok => Want::Inactive,
+                Some(c) if c.controller == id && (!chain_ok || held) => Want::Inactive,
                 _ if self.stopping => Want::Inactive,
                 _ => Want::Active,
             };
@@ -458,6 +543,7 @@ impl Supervisor {
         let mut permit = Vec::new();
         if let Some(ctl) = self.chain.as_ref().map(|c| c.controller) {
             let allow = chain_ok
+                && !held
                 && !self.stopping
                 && self.healthy(ctl, now)
                 && self.procs[ctl.0].managed.as_ref().is_some_and(|m| m.is_active());
@@ -474,6 +560,7 @@ impl Supervisor {
 
         let mut out = std::mem::take(&mut self.queued);
         out.extend(permit);
+        out.append(&mut self.answers);
         out.extend(lifecycle);
         out.extend(processes);
         out

@@ -8,8 +8,8 @@ use iceoryx2::config::Config;
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use shm_types::{
-    AttitudeEstimate, DrivePermit, Heartbeat, LifecycleRequest, LifecycleResponse, Message, Topic,
-    TopicVisitor, topics,
+    AttitudeEstimate, DrivePermit, Heartbeat, LifecycleRequest, LifecycleResponse, Message, OperatorRequest,
+    OperatorResponse, Topic, TopicVisitor, topics,
 };
 use stair_runtime::lifecycle::ServiceHold;
 use stair_runtime::{Publisher, Runtime, RuntimeError, Subscriber};
@@ -51,8 +51,11 @@ pub struct Ports {
     pub heartbeats: Subscriber<Heartbeat>,
     pub responses: Subscriber<LifecycleResponse>,
     pub attitude: Subscriber<AttitudeEstimate>,
+    /// Operators' STOP and CLIMB (the ground-station link, local tools).
+    pub operator: Subscriber<OperatorRequest>,
     pub requests: Publisher<LifecycleRequest>,
     pub permit: Publisher<DrivePermit>,
+    pub operator_answers: Publisher<OperatorResponse>,
 }
 
 impl Ports {
@@ -61,8 +64,10 @@ impl Ports {
             heartbeats: rt.subscriber(&topics::HEARTBEAT, None)?,
             responses: rt.subscriber(&topics::LIFECYCLE_RESPONSE, None)?,
             attitude: rt.subscriber(&topics::ATTITUDE, None)?,
+            operator: rt.subscriber(&topics::OPERATOR_REQUEST, None)?,
             requests: rt.publisher(&topics::LIFECYCLE_REQUEST)?,
             permit: exclusive_publisher(rt, &topics::DRIVE_PERMIT)?,
+            operator_answers: rt.publisher(&topics::OPERATOR_RESPONSE)?,
         })
     }
 }

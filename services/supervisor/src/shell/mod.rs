@@ -102,9 +102,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let tick = Duration::from_millis(set.supervisor.tick_period_ms);
     let mut notifier = crate::notify::Notifier::from_env();
     {
-        // Every input's notification steps the supervisor, and so does every tick. The runtime's
-        // loop carries on after a SIGSTOP/SIGCONT (`stairctl fault stop`) and ends only on
-        // SIGINT/SIGTERM, which then stops the set below.
+        // Every input's notification steps the supervisor (an operator's STOP is acted on at
+        // once), and so does every tick. The runtime's loop carries on after a SIGSTOP/SIGCONT
+        // (`stairctl fault stop`) and ends only on SIGINT/SIGTERM, which then stops the set below.
         let mut on_wake = |tick: bool| {
             shell.step(&rt, &ports, tick);
             // On the tick: the watchdog is fed by the loop itself, so a hung loop starves it.
@@ -114,10 +114,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         };
         on_wake(true);
-        rt.run(&[&ports.heartbeats, &ports.responses], &[tick], |wake| {
-            on_wake(matches!(wake, Wake::Timer(_)));
-            Ok(Flow::Continue)
-        })?;
+        rt.run(
+            &[&ports.heartbeats, &ports.responses, &ports.operator],
+            &[tick],
+            |wake| {
+                on_wake(matches!(wake, Wake::Timer(_)));
+                Ok(Flow::Continue)
+            },
+        )?;
     }
     notifier.stopping();
     info!("termination requested: stopping the set");

@@ -3,14 +3,14 @@
 use std::collections::BTreeMap;
 
 use iceoryx2::config::Config;
-use shm_types::{FixedName, LifecycleRequest, Message, ProcessState};
+use shm_types::{FixedName, Heartbeat, LifecycleRequest, Message, OperatorResponse, ProcessState};
 use stair_config::processes::ProcessSet;
 use stair_runtime::{Received, Runtime, Stamp, Subscriber, clock};
 use tracing::{error, info, warn};
 
 use super::ipc::{self, Ports};
 use super::procs;
-use crate::{Action, Ended, Event, ProcId, Report, Supervisor};
+use crate::{Action, Ended, Event, ProcId, Report, Supervisor, Verdict};
 
 /// The environment every process of the set is started with.
 #[derive(Debug, Clone)]
@@ -35,14 +35,21 @@ fn receive_all<T: Message>(sub: &Subscriber<T>, mut each: impl FnMut(&Received<T
     }
 }
 
-/// Counters of the supervisor's heartbeat besides `restart:<process>`.
-const COUNTERS: [&str; 5] = [
+/// Counters of the supervisor's heartbeat besides `restart:<process>`, in order of registration
+/// (a heartbeat has room for [`Heartbeat::MAX_COUNTERS`]; the last ones may not fit).
+const COUNTERS: [&str; 6] = [
     "adopted",
     "gave_up",
     "dead_nodes_cleaned",
     "lifecycle_retries",
     "permit_revocations",
+    // Operators' requests taken in (a client's retry of one is not counted again).
+    "operator_commands",
 ];
+
+/// The reason an operator's request with a command the supervisor does not know is counted under
+/// (besides the heartbeat's `rejected`).
+const UNKNOWN_OPERATOR_COMMAND: &str = "operator_unknown_command";
 
 /// The supervisor's mutable state between wake-ups.
 #[derive(Debug)]
@@ -79,6 +86,17 @@ impl Shell {
         }
         for c in COUNTERS {
             t.count(c, 0);
+        }
+        let registered = self.core.len() + COUNTERS.len();
+        if registered > Heartbeat::MAX_COUNTERS {
+            let dropped = &COUNTERS[COUNTERS
+                .len()
+                .saturating_sub(registered - Heartbeat::MAX_COUNTERS)..];
+            warn!(
+                ?dropped,
+                "the heartbeat has room for {} counters: these are not published",
+                Heartbeat::MAX_COUNTERS
+            );
         }
     }
 
@@ -144,6 +162,14 @@ impl Shell {
             events.push(Event::Attitude {
                 status: a.status,
                 at_ns: a.header().published_ns,
+            });
+        });
+        receive_all(&ports.operator, |r| {
+            events.push(Event::Operator {
+                origin: r.origin,
+                request_id: r.request_id,
+                command: r.command,
+                at_ns: r.header().published_ns,
             });
         });
         for e in events {
@@ -255,6 +281,21 @@ impl Shell {
                 Action::Permit(p) => {
                     if let Err(e) = ports.permit.send(Stamp::sensor(now), &p) {
                         error!("{e}");
+                    }
+                }
+                Action::OperatorAnswer {
+                    request_id,
+                    command,
+                    accepted,
+                    held,
+                } => {
+                    let mut r = OperatorResponse::zeroed();
+                    r.request_id = request_id;
+                    r.command = command;
+                    r.accepted = u8::from(accepted);
+                    r.held = u8::from(held);
+                    if let Err(e) = ports.operator_answers.send(Stamp::sensor(now), &r) {
+                        warn!("{e}");
                     }
                 }
                 Action::Report(r) => self.report(rt, r),
@@ -386,6 +427,47 @@ impl Shell {
                     rt.telemetry().count("permit_revocations", 1);
                 }
                 info!(granted, "drive permit");
+            }
+            Report::Operator {
+                origin,
+                request_id,
+                command,
+                verdict,
+                held,
+                repeat,
+                delay_ns,
+            } => {
+                let origin = if origin.is_empty() {
+                    "(unnamed)"
+                } else {
+                    origin.as_str()
+                };
+                let (command, value) = (command.name(), command.0);
+                let delay_ms = delay_ns as f64 / 1e6;
+                if repeat {
+                    info!(
+                        origin,
+                        request_id, command, held, "operator request repeated: answered again"
+                    );
+                    return;
+                }
+                rt.telemetry().count("operator_commands", 1);
+                match verdict {
+                    Verdict::Accepted => {
+                        info!(origin, request_id, command, held, delay_ms, "operator request")
+                    }
+                    Verdict::UnknownCommand => {
+                        rt.telemetry().reject(UNKNOWN_OPERATOR_COMMAND);
+                        warn!(
+                            origin,
+                            request_id, value, "operator request refused: unknown command"
+                        );
+                    }
+                    Verdict::NoDriveChain => warn!(
+                        origin,
+                        request_id, command, "operator request refused: the set has no drive chain"
+                    ),
+                }
             }
         }
     }

@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use shm_types::{DrivePermit, EstimatorStatus, LifecycleCommand, ProcessState};
+use shm_types::{DrivePermit, EstimatorStatus, FixedName, LifecycleCommand, OperatorCommand, ProcessState};
 use stair_config::processes::ProcessSet;
 use supervisor::{Action, Ended, Event, ProcId, Report, Supervisor};
 
@@ -238,7 +238,7 @@ impl World {
                     at_ns: now,
                 });
             }
-            Action::Permit(_) | Action::Report(_) => {}
+            Action::Permit(_) | Action::Report(_) | Action::OperatorAnswer { .. } => {}
         }
     }
 
@@ -305,6 +305,34 @@ impl World {
 
     pub fn state(&self, name: &str) -> Option<ProcessState> {
         self.running.get(&self.id(name)).map(|s| s.state)
+    }
+
+    /// An operator's request from `origin`, published now; taken in before the next tick.
+    pub fn operator(&mut self, origin: &str, request_id: u64, command: OperatorCommand) {
+        self.sup.on_event(
+            self.now,
+            Event::Operator {
+                origin: FixedName::new(origin),
+                request_id,
+                command,
+                at_ns: self.now,
+            },
+        );
+    }
+
+    /// The operators' answers since `t`: (time, request id, command, accepted, held).
+    pub fn answers_since(&self, t: u64) -> Vec<(u64, u64, OperatorCommand, bool, bool)> {
+        self.since(t)
+            .filter_map(|(at, a)| match a {
+                Action::OperatorAnswer {
+                    request_id,
+                    command,
+                    accepted,
+                    held,
+                } => Some((*at, *request_id, *command, *accepted, *held)),
+                _ => None,
+            })
+            .collect()
     }
 
     /// The actions logged since `t`.
