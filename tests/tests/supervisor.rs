@@ -1,7 +1,7 @@
 //! The supervisor against real processes (`fake_service`): restarts after SIGKILL within 500 ms,
 //! hang detection of a SIGSTOPped process through its heartbeat deadline, the restart limit, the
-//! estimator -> controller lifecycle and the drive permit, and adoption of a running set by a
-//! restarted supervisor. Every test ends by stopping the set and checking that nothing is left.
+//! estimator -> controller lifecycle and the drive permit, the operator's STOP and CLIMB, and
+//! adoption of a running set by a restarted supervisor. Every test ends by stopping the set and checking that nothing is left.
 //!
 //! Run with `--nocapture` to see the measured latencies.
 
@@ -12,7 +12,9 @@ use std::path::Path;
 use std::time::Duration;
 
 use iceoryx2::prelude::*;
-use shm_types::{EstimatorCheckpoint, Header, ProcessState, TrackCommand, topics};
+use shm_types::{
+    EstimatorCheckpoint, Header, LifecycleCommand, OperatorCommand, ProcessState, TrackCommand, topics,
+};
 use stair_runtime::clock;
 use supervisor::shell::procs;
 
@@ -278,6 +280,110 @@ fn killing_the_estimator_revokes_the_permit_and_deactivates_the_controller_then_
         rig.pid("controller"),
         controller,
         "the controller was not restarted"
+    );
+    rig.finish();
+}
+
+/// An operator's STOP (published as the ground-station link does) holds the climb: the permit
+/// revoked at once, the controller deactivated, answered held=1, and so it stays. A CLIMB sends the
+/// controller a RESET (its climb sequence starts over), activates it again, and the permit follows;
+/// the client's retry of the CLIMB is answered again without a second RESET.
+#[test]
+fn an_operator_stop_holds_the_climb_and_a_climb_resets_the_controller_and_resumes() {
+    let mut rig = Rig::start("operator", &set_toml(0, ""));
+    rig.wait_chain_up();
+    let controller = rig.pid("controller");
+    let t0 = rig.operator(1, OperatorCommand::STOP);
+    assert!(
+        rig.wait(Duration::from_secs(2), |s| {
+            s.permits.iter().any(|p| p.0 > t0 && p.1.granted == 0)
+                && s.response("controller", ProcessState::INACTIVE, t0).is_some()
+                && !s.operator_answers(1).is_empty()
+        }),
+        "{}",
+        rig.log_text()
+    );
+    let s = &rig.seen;
+    let revoked = s.permits.iter().find(|p| p.0 > t0 && p.1.granted == 0).unwrap().0;
+    let deactivated = s.response("controller", ProcessState::INACTIVE, t0).unwrap();
+    let answer = s.operator_answers(1)[0];
+    assert_eq!(
+        (answer.command, answer.accepted, answer.held),
+        (OperatorCommand::STOP, 1, 1)
+    );
+    eprintln!(
+        "operator STOP -> permit revoked {:.1} ms, controller inactive {:.1} ms",
+        ms(revoked - t0),
+        ms(deactivated - t0)
+    );
+    assert!(
+        revoked - t0 < 100 * MS,
+        "revoked at once: {:.1} ms",
+        ms(revoked - t0)
+    );
+    rig.watch_for(Duration::from_millis(300));
+    let s = &rig.seen;
+    assert!(
+        s.permits.iter().filter(|p| p.0 > t0).all(|p| p.1.granted == 0),
+        "held"
+    );
+    assert!(s.request("controller", LifecycleCommand::ACTIVATE, t0).is_none());
+    assert_eq!(s.last("controller").unwrap().state, ProcessState::INACTIVE);
+    assert_eq!(s.last("estimator").unwrap().state, ProcessState::ACTIVE);
+
+    let t1 = rig.operator(2, OperatorCommand::CLIMB);
+    assert!(
+        rig.wait(Duration::from_secs(2), |s| {
+            s.permit_valid() && s.permits.iter().any(|p| p.0 > t1 && p.1.granted == 1)
+        }),
+        "{}",
+        rig.log_text()
+    );
+    let s = &rig.seen;
+    let (reset_at, reset_id) = s
+        .request("controller", LifecycleCommand::RESET, t1)
+        .expect("a RESET for the controller");
+    assert!(
+        s.responses
+            .iter()
+            .any(|(_, r)| r.process.as_str() == "controller" && r.request_id == reset_id && r.accepted == 1),
+        "the controller carried out the RESET"
+    );
+    let (activated_at, _) = s.request("controller", LifecycleCommand::ACTIVATE, t1).unwrap();
+    let granted = s.permits.iter().find(|p| p.0 > t1 && p.1.granted == 1).unwrap().0;
+    eprintln!(
+        "operator CLIMB -> RESET sent {:.1} ms, ACTIVATE sent {:.1} ms, permit granted {:.1} ms",
+        ms(reset_at - t1),
+        ms(activated_at - t1),
+        ms(granted - t1)
+    );
+    assert!(reset_at < activated_at && activated_at < granted);
+    let answer = s.operator_answers(2)[0];
+    assert_eq!(
+        (answer.command, answer.accepted, answer.held),
+        (OperatorCommand::CLIMB, 1, 0)
+    );
+
+    // The client retries: answered alike, not carried out again.
+    rig.operator(2, OperatorCommand::CLIMB);
+    assert!(rig.wait(Duration::from_secs(1), |s| s.operator_answers(2).len() == 2));
+    rig.watch_for(Duration::from_millis(200));
+    let s = &rig.seen;
+    assert_eq!(s.operator_answers(2)[1], answer);
+    let resets: std::collections::BTreeSet<u64> = s
+        .requests
+        .iter()
+        .filter(|(at, r)| *at > t1 && r.command == LifecycleCommand::RESET)
+        .map(|(_, r)| r.request_id)
+        .collect();
+    assert_eq!(resets.len(), 1, "one RESET for one CLIMB");
+    assert!(s.permit_valid());
+    assert_eq!(rig.pid("controller"), controller, "reset, not restarted");
+    assert!(
+        rig.wait(Duration::from_secs(1), |s| s.counter("operator_commands")
+            == Some(2)),
+        "{:?}",
+        rig.seen.last("supervisor").map(|h| h.counters)
     );
     rig.finish();
 }

@@ -1,5 +1,6 @@
 //! The supervisor test rig: a private namespace, a process set of fake services, the supervisor
-//! started on it, and an observer of the set's heartbeats, lifecycle and permit.
+//! started on it, and an observer of the set's heartbeats, lifecycle and permit that also speaks
+//! for the operator (STOP, CLIMB).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
@@ -7,8 +8,11 @@ use std::time::Duration;
 
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
-use shm_types::{DrivePermit, EstimatorStatus, Heartbeat, LifecycleResponse, ProcessState, topics};
-use stair_runtime::{Runtime, Subscriber, clock};
+use shm_types::{
+    DrivePermit, EstimatorStatus, FixedName, Heartbeat, LifecycleRequest, LifecycleResponse, Message,
+    OperatorCommand, OperatorRequest, OperatorResponse, ProcessState, topics,
+};
+use stair_runtime::{Publisher, Runtime, Stamp, Subscriber, clock};
 use supervisor::shell::procs;
 use system_tests::{Namespace, config_dir, eventually};
 
@@ -83,6 +87,10 @@ pub struct Seen {
     pub heartbeats: BTreeMap<String, Vec<(u64, Heartbeat)>>,
     pub permits: Vec<(u64, DrivePermit)>,
     pub responses: Vec<(u64, LifecycleResponse)>,
+    /// The supervisor's lifecycle requests.
+    pub requests: Vec<(u64, LifecycleRequest)>,
+    /// The supervisor's answers to operators.
+    pub operator_answers: Vec<(u64, OperatorResponse)>,
     pub first_ok_attitude: Option<u64>,
 }
 
@@ -121,6 +129,23 @@ impl Seen {
             .is_some_and(|(_, p)| p.granted == 1 && p.valid_until_ns > clock::monotonic_ns())
     }
 
+    /// The first lifecycle request for `process` with `command` published after `t`.
+    pub fn request(&self, process: &str, command: shm_types::LifecycleCommand, t: u64) -> Option<(u64, u64)> {
+        self.requests
+            .iter()
+            .find(|(at, r)| *at > t && r.target.as_str() == process && r.command == command)
+            .map(|(at, r)| (*at, r.request_id))
+    }
+
+    /// The answers to the operator's request `request_id`.
+    pub fn operator_answers(&self, request_id: u64) -> Vec<OperatorResponse> {
+        self.operator_answers
+            .iter()
+            .filter(|a| a.1.request_id == request_id)
+            .map(|a| a.1)
+            .collect()
+    }
+
     /// First response of `process` with `state` published after `t`.
     pub fn response(&self, process: &str, state: ProcessState, t: u64) -> Option<u64> {
         self.responses
@@ -136,6 +161,9 @@ pub struct Observer {
     pub permits: Subscriber<DrivePermit>,
     pub responses: Subscriber<LifecycleResponse>,
     pub attitude: Subscriber<shm_types::AttitudeEstimate>,
+    pub requests: Subscriber<LifecycleRequest>,
+    pub operator: Publisher<OperatorRequest>,
+    pub operator_answers: Subscriber<OperatorResponse>,
 }
 
 /// A supervisor under test, its set, an observer and a private configuration directory.
@@ -192,6 +220,9 @@ impl Rig {
             permits: rt.subscriber(&topics::DRIVE_PERMIT, None).unwrap(),
             responses: rt.subscriber(&topics::LIFECYCLE_RESPONSE, None).unwrap(),
             attitude: rt.subscriber(&topics::ATTITUDE, None).unwrap(),
+            requests: rt.subscriber(&topics::LIFECYCLE_REQUEST, None).unwrap(),
+            operator: rt.publisher(&topics::OPERATOR_REQUEST).unwrap(),
+            operator_answers: rt.subscriber(&topics::OPERATOR_RESPONSE, None).unwrap(),
             rt,
         });
         assert!(rig.wait(Duration::from_secs(5), |s| s.last("supervisor").is_some()));
@@ -246,11 +277,29 @@ impl Rig {
         while let Some(r) = o.responses.receive().unwrap() {
             self.seen.responses.push((r.header().published_ns, *r));
         }
+        while let Some(r) = o.requests.receive().unwrap() {
+            self.seen.requests.push((r.header().published_ns, *r));
+        }
+        while let Some(a) = o.operator_answers.receive().unwrap() {
+            self.seen.operator_answers.push((a.header().published_ns, *a));
+        }
         while let Some(a) = o.attitude.receive().unwrap() {
             if a.status == EstimatorStatus::OK && self.seen.first_ok_attitude.is_none() {
                 self.seen.first_ok_attitude = Some(a.header().published_ns);
             }
         }
+    }
+
+    /// Publish an operator's request, as the ground-station link or a tool does; returns when.
+    pub fn operator(&self, request_id: u64, command: OperatorCommand) -> u64 {
+        let mut r = OperatorRequest::zeroed();
+        r.request_id = request_id;
+        r.origin = FixedName::new("system-test");
+        r.command = command;
+        let now = clock::monotonic_ns();
+        let o = self.observer.as_ref().expect("observing");
+        o.operator.send(Stamp::sensor(now), &r).unwrap();
+        now
     }
 
     /// Observe until `cond` holds or `timeout` passes.
