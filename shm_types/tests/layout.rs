@@ -42,7 +42,7 @@ pinned! {
     DrivePermit => (24, 8, "stair.DrivePermit.v1"),
     PublisherLoss => (48, 8, "stair.PublisherLoss.v1"),
     ResourceUsage => (56, 8, "stair.ResourceUsage.v1"),
-    Heartbeat => (1008, 8, "stair.Heartbeat.v3"),
+    Heartbeat => (1488, 8, "stair.Heartbeat.v4"),
     LatencySnapshot => (8296, 8, "stair.LatencySnapshot.v2"),
     LifecycleRequest => (48, 8, "stair.LifecycleRequest.v1"),
     LifecycleResponse => (48, 8, "stair.LifecycleResponse.v1"),

@@ -22,6 +22,7 @@ const BINARIES: &[(&str, &[&str])] = &[
     ("supervisor", &[]),
     ("acquisition", &["--bus", "can"]),
     ("stairsim", &[]),
+    ("link", &[]),
 ];
 
 /// Run `name` with `args` in a namespace of its own; its stdout, stderr and exit code.
@@ -119,6 +120,21 @@ fn a_prefix_iceoryx2_rejects_is_one_line_and_exit_3() {
         });
         refused(name, out, 3, "STAIR_IPC_PREFIX");
     }
+}
+
+/// The link never serves without its user-password dictionary: it does not start, and says which
+/// file it needs in one line, exit 3 (systemd does not restart a configuration error).
+#[test]
+fn the_link_without_its_credentials_is_one_line_and_exit_3() {
+    let dir = tempfile_dir().join("link");
+    copy_tree(config_dir().root(), &dir);
+    let _ = std::fs::remove_file(dir.join("link.credentials"));
+    let out = run("link", &["--config", dir.to_str().unwrap()], |_| {});
+    refused("link", out, 3, "link.credentials");
+    std::fs::write(dir.join("link.credentials"), "\n").unwrap();
+    let out = run("link", &["--config", dir.to_str().unwrap()], |_| {});
+    refused("link", out, 3, "nobody could connect");
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
 }
 
 /// A fresh directory readable by every user (the unreadable-file test runs its binaries as

@@ -27,7 +27,7 @@ pub enum ConfigErrorKind {
 }
 
 impl ConfigError {
-    pub(crate) fn io(file: &Path, e: std::io::Error) -> Self {
+    pub fn io(file: &Path, e: std::io::Error) -> Self {
         Self {
             file: file.to_path_buf(),
             kind: ConfigErrorKind::Io(e),
@@ -83,7 +83,9 @@ impl ConfigError {
         }
     }
 
-    pub(crate) fn invalid(file: &Path, violations: Vec<Violation>) -> Self {
+    /// A file whose values are refused, for checks made outside [`crate::parse`] (a file another one
+    /// names, such as a credentials file).
+    pub fn invalid(file: &Path, violations: Vec<Violation>) -> Self {
         Self {
             file: file.to_path_buf(),
             kind: ConfigErrorKind::Invalid(violations),

@@ -41,8 +41,9 @@ pub use telemetry::{HistogramId, LatencySummary, Telemetry};
 /// Environment variable with the log filter (`tracing` syntax, e.g. `info` or `warn,estimator=debug`).
 pub const LOG_ENV: &str = "STAIR_LOG";
 /// The level every binary logs at when `$STAIR_LOG` is unset: warnings and errors only, so a
-/// healthy set's journal holds what needs a person's attention and nothing else.
-pub const DEFAULT_LOG: &str = "warn";
+/// healthy set's journal holds what needs a person's attention and nothing else (Zenoh's own
+/// warnings about settings the link chose on purpose, such as no gossip, are left out).
+pub const DEFAULT_LOG: &str = "warn,zenoh=error";
 
 /// Log to stderr with the filter in `$STAIR_LOG` (default [`DEFAULT_LOG`]), the same way in every
 /// binary so the supervisor's captured output and the journal read alike. ANSI colour only when

@@ -98,7 +98,7 @@ impl ResourceUsage {
 
 /// Every process's periodic proof of life.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
-#[type_name("stair.Heartbeat.v3")]
+#[type_name("stair.Heartbeat.v4")]
 #[repr(C)]
 pub struct Heartbeat {
     pub process: FixedName,
@@ -125,7 +125,7 @@ pub struct Heartbeat {
 }
 
 impl Heartbeat {
-    pub const MAX_COUNTERS: usize = 12;
+    pub const MAX_COUNTERS: usize = 24;
     pub const MAX_LOSSES: usize = 8;
 }
 

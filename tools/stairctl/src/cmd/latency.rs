@@ -24,6 +24,8 @@ pub struct Args {
     hlog: Option<PathBuf>,
     #[arg(long)]
     config: Option<PathBuf>,
+    #[command(flatten)]
+    remote: super::remote::RemoteArgs,
 }
 
 pub use stair_telemetry::latency::{LatencyBook, Latest, Percentiles, Row, rows};
@@ -79,6 +81,20 @@ impl ClockPair {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(robot) = args.remote.remote.clone() {
+        anyhow::ensure!(
+            !args.watch && args.hlog.is_none(),
+            "--remote gives the merged percentiles once; --watch and --hlog need this machine's set"
+        );
+        let body = super::remote::fetch(&args.remote, &robot, |k| k.latency())?;
+        let report: stair_telemetry::LatencyReport = serde_json::from_slice(&body)?;
+        if args.json {
+            println!("{}", serde_json::to_string(&report)?);
+        } else {
+            print_table(&report.histograms);
+        }
+        return Ok(());
+    }
     let rt = observer(args.config.as_deref(), "latency")?;
     let sub = rt.subscriber(&topics::LATENCY, None)?;
     let mut book = LatencyBook::default();

@@ -16,6 +16,8 @@ pub enum Command {
     Latency(latency::Args),
     /// Run the supervisor (and through it the whole set) in the foreground until Ctrl-C.
     Up(up::Args),
+    /// An operator command to a robot through its ground-station link: stop, or climb.
+    Operator(remote::CommandArgs),
     /// Inject a process fault into the running set: kill, stop or continue one process.
     Fault(fault::Args),
     /// Bring up a serial device (LMS-200, TCM2) as the driver does; print samples and counters.
@@ -50,6 +52,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Status(a) => status::run(a),
         Command::Latency(a) => latency::run(a),
         Command::Up(a) => up::run(a),
+        Command::Operator(a) => remote::run_command(a),
         Command::Fault(a) => fault::run(a),
         Command::Probe(a) => probe::run(a),
         Command::Replay(t) => replay::run(t),
@@ -76,6 +79,7 @@ mod observe;
 mod plot;
 mod probe;
 mod record;
+mod remote;
 mod replay;
 mod status;
 mod up;

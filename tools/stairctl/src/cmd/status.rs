@@ -7,7 +7,7 @@ use std::time::Duration;
 use shm_types::{Heartbeat, topics};
 use stair_config::processes::ProcessSet;
 use stair_runtime::clock;
-use stair_telemetry::{HeartbeatWindow, Loss, ProcessStatus};
+use stair_telemetry::{HeartbeatWindow, Loss, ProcessStatus, StatusReport};
 
 use super::observe::{collect, observer};
 
@@ -24,9 +24,20 @@ pub struct Args {
     watch: bool,
     #[arg(long)]
     config: Option<PathBuf>,
+    #[command(flatten)]
+    remote: super::remote::RemoteArgs,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(robot) = args.remote.remote.clone() {
+        anyhow::ensure!(
+            !args.watch,
+            "--watch is for this machine's set; --remote asks once"
+        );
+        let body = super::remote::fetch(&args.remote, &robot, |k| k.status())?;
+        let report: StatusReport = serde_json::from_slice(&body)?;
+        return print_report(report, &args);
+    }
     let rt = observer(args.config.as_deref(), "status")?;
     let sub = rt.subscriber(&topics::HEARTBEAT, None)?;
     let window = Duration::from_millis(args.window_ms);
@@ -34,6 +45,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return watch(&sub, window, &deadlines(args.config.as_deref()));
     }
     let report = listen(&sub, window)?.report(clock::monotonic_ns());
+    print_report(report, &args)
+}
+
+/// The report as JSON or as the table, alike for this machine's set and a remote one.
+fn print_report(report: StatusReport, args: &Args) -> anyhow::Result<()> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
