@@ -29,6 +29,8 @@ def main():
                     help="NAME@SECONDS: query stair/<robot>/command/NAME at that time")
     ap.add_argument("--get", action="append", default=[],
                     help="SUFFIX@SECONDS: query stair/<robot>/SUFFIX at that time")
+    ap.add_argument("--flood", help="N@SECONDS: at that time, N queries of an unknown command and "
+                    "N of the status, as fast as they go, replies ignored")
     args = ap.parse_args()
 
     conf = {
@@ -60,6 +62,14 @@ def main():
                   "json": json.loads(sample.payload.to_bytes())})
 
     sub = session.declare_subscriber(base + "**", on_sample)
+
+    if args.flood:
+        n, at = args.flood.split("@")
+        time.sleep(max(0.0, float(at) - (time.monotonic() - start)))
+        for _ in range(int(n)):
+            session.get(base + "command/jump", handler=lambda reply: None, timeout=1.0)
+            session.get(base + "status", handler=lambda reply: None, timeout=1.0)
+        emit({"t": time.monotonic() - start, "flooded": 2 * int(n)})
 
     plan = [(float(t), "command/" + name) for name, t in (c.split("@") for c in args.command)]
     plan += [(float(t), suffix) for suffix, t in (g.split("@") for g in args.get)]

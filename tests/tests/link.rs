@@ -8,6 +8,9 @@ use std::time::Duration;
 use serde_json::Value;
 use system_tests::{Namespace, binary, config_dir, copy_tree, eventually};
 
+/// One set at a time: two sets and their ground stations on two cores would measure the machine.
+static ONE_SET_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// The peers must be installed: `bash tests/peers/setup.sh` (`.ci/run` runs it).
 fn python() -> &'static str {
     let ok = std::process::Command::new("python3")
@@ -113,6 +116,15 @@ fn lines(out: &str) -> Vec<Value> {
         .collect()
 }
 
+fn rss_kb(pid: i32) -> u64 {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .unwrap()
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .unwrap()
+}
+
 fn statuses(lines: &[Value]) -> Vec<&Value> {
     lines.iter().filter(|l| l["key"] == "status").collect()
 }
@@ -148,6 +160,7 @@ fn link_pids(robot: &Robot) -> Vec<i32> {
 /// answer from another namespace.
 #[test]
 fn a_ground_station_reads_the_status_and_commands_the_robot_and_strangers_get_nothing() {
+    let _one = ONE_SET_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let robot = Robot::new("cmd");
     let mut ns = Namespace::new("link");
     let mut sim = ns.command(binary("stairsim"));
@@ -182,6 +195,8 @@ fn a_ground_station_reads_the_status_and_commands_the_robot_and_strangers_get_no
     );
     let stranger = robot.ground(&mut ns, None, 7.0, &["--command", "stop@4"]);
     let impostor = robot.ground(&mut ns, Some("wrong.credentials"), 7.0, &["--get", "status@4"]);
+    let rss_before = rss_kb(link_pids(&robot)[0]);
+    let flooder = robot.ground(&mut ns, Some("ground.credentials"), 11.0, &["--flood", "3000@7"]);
 
     std::thread::sleep(Duration::from_secs(4));
     let (out, err, code) = robot.stairctl_remote(&["status", "--json"], "ground.credentials");
@@ -262,7 +277,13 @@ fn a_ground_station_reads_the_status_and_commands_the_robot_and_strangers_get_no
         "granted after the climb: {permits:?}"
     );
     let status = statuses(&got);
-    assert!(status.len() >= 5, "a status every second: {}", status.len());
+    // A status every second, the flood's seconds included (the flood starts at 7 s).
+    let times: Vec<f64> = status.iter().map(|s| s["t"].as_f64().unwrap()).collect();
+    assert!(status.len() >= 7, "a status every second: {times:?}");
+    assert!(
+        times.windows(2).all(|w| w[1] - w[0] < 2.5),
+        "no gap in the status: {times:?}"
+    );
     let last = status.last().unwrap();
     assert!(process(last, "estimator").is_some(), "{last}");
 
@@ -284,6 +305,18 @@ fn a_ground_station_reads_the_status_and_commands_the_robot_and_strangers_get_no
             "{who}: no reply to anything: {out}"
         );
     }
+    let (out, err, code) = ns
+        .wait(flooder, Duration::from_secs(30))
+        .expect("the flooder ends");
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("\"flooded\": 6000"), "{out}");
+    // The flood neither stalled the link (a status every second throughout, above) nor grew it.
+    let rss_after = rss_kb(link_pids(&robot)[0]);
+    assert!(
+        rss_after < rss_before + 50_000,
+        "the link's RSS {rss_before} -> {rss_after} kB"
+    );
+    eprintln!("link RSS {rss_before} -> {rss_after} kB across a flood of 6000 queries");
     // The refusals are counted in the link's heartbeat.
     let (out, _, _) = robot.stairctl_remote(&["status", "--json"], "ground.credentials");
     let remote: Value = serde_json::from_str(&out).unwrap();
@@ -296,6 +329,10 @@ fn a_ground_station_reads_the_status_and_commands_the_robot_and_strangers_get_no
     assert!(
         link["counters"]["auth_refused"].as_u64() >= Some(2),
         "refused connections counted: {link}"
+    );
+    assert!(
+        link["counters"]["command_unknown_command"].as_u64() > Some(1),
+        "unknown commands counted: {link}"
     );
     ns.signal(supervisor, libc::SIGTERM);
     assert!(
@@ -310,6 +347,7 @@ fn a_ground_station_reads_the_status_and_commands_the_robot_and_strangers_get_no
 /// ground station, which keeps its session open, sees the status come back from the new link.
 #[test]
 fn a_robot_whose_link_is_killed_keeps_climbing_and_the_ground_sees_it_come_back() {
+    let _one = ONE_SET_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let robot = Robot::new("drop");
     let mut ns = Namespace::new("linkdrop");
     let out_dir = robot.dir.join("climb");

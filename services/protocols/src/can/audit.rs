@@ -199,8 +199,10 @@ impl GyroReport {
     }
 }
 
-/// Unanswered SDO requests remembered per drive.
-const MAX_PENDING_SDO: usize = 8;
+/// Unanswered SDO requests remembered per drive. Generous: in the emulated guest (25x slower than
+/// the host) the master retried configuration requests faster than the drives answered, and with 8
+/// remembered an answer outlived its request and was flagged as unasked.
+const MAX_PENDING_SDO: usize = 64;
 
 /// Violations kept in full; beyond that they are only counted.
 const MAX_KEPT: usize = 200;

@@ -135,6 +135,30 @@ fn an_enable_sequence_and_motion_pass() {
     log.push(encode_sdo_request(1, &probe).unwrap());
     log.push(encode_sdo_response(1, &device_type).unwrap());
     log.push(encode_sdo_response(1, &device_type).unwrap());
+    // A slow drive: a write answered only after the master sent twenty other requests (retried
+    // probes, as in the emulated guest) is still an answer to a request.
+    let write = SdoRequest::Download {
+        index: 0x60FF,
+        subindex: 0,
+        data: SdoData::u32(0),
+    };
+    log.push(encode_sdo_request(1, &write).unwrap());
+    for _ in 0..20 {
+        log.push(encode_sdo_request(1, &probe).unwrap());
+    }
+    log.push(
+        encode_sdo_response(
+            1,
+            &SdoResponse::Downloaded {
+                index: 0x60FF,
+                subindex: 0,
+            },
+        )
+        .unwrap(),
+    );
+    for _ in 0..20 {
+        log.push(encode_sdo_response(1, &device_type).unwrap());
+    }
     log.tpdo(1, OperationEnabled);
     log.rpdo(1, controlword::ENABLE_OPERATION, 500);
     log.rpdo(1, controlword::ENABLE_OPERATION, -20);
