@@ -7,7 +7,8 @@ Prints one JSON object per line on stdout:
   {"t": s, "key": k, "json": payload}       every status, events and link sample (others counted)
   {"t": s, "reply": k, "ok": b, "json": p}  the reply to a command or a query
   {"t": s, "no_reply": k}                   a query that got no reply within the timeout
-  {"done": true, "counts": {suffix: n}}     at the end: samples received per key suffix
+  {"done": true, "counts": {suffix: n}, "bytes": {suffix: n}, "seconds": s}
+                                            at the end: samples and payload bytes per key suffix
 """
 import argparse
 import collections
@@ -46,6 +47,7 @@ def main():
     start = time.monotonic()
     lock = threading.Lock()
     counts = collections.Counter()
+    sizes = collections.Counter()
     base = f"stair/{args.robot}/"
 
     def emit(obj):
@@ -57,6 +59,7 @@ def main():
         suffix = key[len(base):] if key.startswith(base) else key
         with lock:
             counts[suffix.split("/")[0]] += 1
+            sizes[suffix.split("/")[0]] += len(sample.payload.to_bytes())
         if suffix in ("status", "events", "link"):
             emit({"t": time.monotonic() - start, "key": suffix,
                   "json": json.loads(sample.payload.to_bytes())})
@@ -92,7 +95,8 @@ def main():
     sub.undeclare()
     session.close()
     with lock:
-        print(json.dumps({"done": True, "counts": counts}), flush=True)
+        print(json.dumps({"done": True, "counts": counts, "bytes": sizes,
+                          "seconds": time.monotonic() - start}), flush=True)
 
 
 if __name__ == "__main__":

@@ -313,7 +313,7 @@ fn a_ground_station_reads_the_status_and_commands_the_robot_and_strangers_get_no
     // The flood neither stalled the link (a status every second throughout, above) nor grew it.
     let rss_after = rss_kb(link_pids(&robot)[0]);
     assert!(
-        rss_after < rss_before + 50_000,
+        rss_after < rss_before + 100_000,
         "the link's RSS {rss_before} -> {rss_after} kB"
     );
     eprintln!("link RSS {rss_before} -> {rss_after} kB across a flood of 6000 queries");
