@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 use shm_types::{AttitudeEstimate, DrivePermit, EstimatorStatus, Header, Heartbeat, LatencySnapshot};
-use stair_telemetry::{HeartbeatWindow, LatencyBook, StatusReport};
+use stair_telemetry::{HeartbeatWindow, LatencyBook, ProcessEvent, ProcessTracker, StatusReport};
 
 use crate::budget::{Budget, Class};
 use crate::config::LinkConfig;
@@ -53,15 +53,6 @@ pub struct LinkCounters {
     pub dropped: BTreeMap<&'static str, u64>,
 }
 
-/// What the link last knew of a process, for its events.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Known {
-    pid: u32,
-    state: shm_types::ProcessState,
-    rejected: u64,
-    deadline_misses: u64,
-}
-
 #[derive(Debug)]
 pub struct LinkTask {
     keys: RobotKeys,
@@ -73,7 +64,9 @@ pub struct LinkTask {
     latency_period_ns: u64,
     budget_bytes_per_s: u64,
     window: HeartbeatWindow,
-    known: BTreeMap<String, Known>,
+    processes: ProcessTracker,
+    /// Inputs rejected and deadlines missed per process since the last status, told with it.
+    faults: BTreeMap<String, (u64, u64)>,
     book: LatencyBook,
     budget: Budget,
     permit: Option<bool>,
@@ -100,7 +93,8 @@ impl LinkTask {
             latency_period_ns: config.latency_period_ms * MS,
             budget_bytes_per_s: config.budget_bytes_per_s,
             window: HeartbeatWindow::default(),
-            known: BTreeMap::new(),
+            processes: ProcessTracker::default(),
+            faults: BTreeMap::new(),
             book: LatencyBook::default(),
             budget: Budget::new(config.budget_bytes_per_s),
             permit: None,
@@ -150,29 +144,23 @@ impl LinkTask {
         let mut out = Vec::new();
         self.window.observe(hb, published_ns);
         let name = hb.process.as_str().to_string();
-        let now_known = Known {
-            pid: hb.pid,
-            state: hb.state,
-            rejected: hb.rejected,
-            deadline_misses: hb.deadline_misses,
-        };
-        match self.known.get(&name).copied() {
-            None => {
-                self.known.insert(name.clone(), now_known);
-                let detail = format!("pid {} {}", hb.pid, hb.state.name());
-                self.event(&name, "seen", detail, now_ns, &mut out);
-            }
-            Some(k) if k.pid != hb.pid => {
-                self.known.insert(name.clone(), now_known);
-                let detail = format!("pid {} -> {}", k.pid, hb.pid);
-                self.event(&name, "restart", detail, now_ns, &mut out);
-            }
-            Some(k) if k.state != hb.state => {
-                self.known.get_mut(&name).expect("present").state = hb.state;
-                let detail = format!("{} -> {}", k.state.name(), hb.state.name());
-                self.event(&name, "state", detail, now_ns, &mut out);
-            }
-            Some(_) => {}
+        for event in self.processes.observe(hb) {
+            let (kind, detail) = match event {
+                ProcessEvent::Seen { pid, state } => ("seen", format!("pid {pid} {}", state.name())),
+                ProcessEvent::Restarted { from, to, .. } => ("restart", format!("pid {from} -> {to}")),
+                ProcessEvent::StateChanged { from, to } => {
+                    ("state", format!("{} -> {}", from.name(), to.name()))
+                }
+                ProcessEvent::Rejected(n) => {
+                    self.faults.entry(name.clone()).or_default().0 += n;
+                    continue;
+                }
+                ProcessEvent::DeadlinesMissed(n) => {
+                    self.faults.entry(name.clone()).or_default().1 += n;
+                    continue;
+                }
+            };
+            self.event(&name, kind, detail, now_ns, &mut out);
         }
         out
     }
@@ -253,24 +241,11 @@ impl LinkTask {
         let mut out = Vec::new();
         if now_ns >= self.next_status_ns {
             self.next_status_ns = now_ns + self.status_period_ns;
-            let report = self.window.report(now_ns);
-            for p in &report.processes {
-                let Some(k) = self.known.get_mut(&p.name) else {
-                    continue;
-                };
-                let grew = (
-                    p.rejected.saturating_sub(k.rejected),
-                    p.deadline_misses.saturating_sub(k.deadline_misses),
-                );
-                (k.rejected, k.deadline_misses) = (
-                    p.rejected.max(k.rejected),
-                    p.deadline_misses.max(k.deadline_misses),
-                );
-                if grew != (0, 0) {
-                    let detail = format!("rejected +{}, deadlines missed +{}", grew.0, grew.1);
-                    self.event(&p.name, "fault", detail, now_ns, &mut out);
-                }
+            for (process, (rejected, missed)) in std::mem::take(&mut self.faults) {
+                let detail = format!("rejected +{rejected}, deadlines missed +{missed}");
+                self.event(&process, "fault", detail, now_ns, &mut out);
             }
+            let report = self.window.report(now_ns);
             let payload = serde_json::to_vec(&report).expect("a status serialises");
             self.send(self.keys.status(), Class::Status, payload, now_ns, &mut out);
             let counters = serde_json::to_vec(&self.counters()).expect("counters serialise");

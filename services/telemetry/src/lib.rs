@@ -5,8 +5,10 @@
 //!
 //! Plain code over received samples: no ports, no clock (the time is passed in).
 
+pub mod events;
 pub mod latency;
 pub mod status;
 
+pub use events::{ProcessEvent, ProcessTracker};
 pub use latency::{LatencyBook, LatencyReport, Latest, Percentiles, Row};
 pub use status::{HeartbeatWindow, Loss, ProcessStatus, StatusReport};

@@ -17,6 +17,7 @@ use shm_types::{
     AttitudeEstimate, CameraFrame, Header, Heartbeat, LaserScan, LatencySnapshot, SimTruth, topics,
 };
 
+use stair_telemetry::{ProcessEvent, ProcessTracker};
 use stairsim::scenario::StaircaseParams;
 
 use super::convert::{self, ClockOffset};
@@ -53,15 +54,6 @@ pub struct ViewCounters {
     pub logs: u64,
 }
 
-/// What the view knows of one process from its heartbeats, to tell events from repeats.
-#[derive(Debug, Clone, Copy)]
-struct Seen {
-    pid: u32,
-    state: shm_types::ProcessState,
-    rejected: u64,
-    deadline_misses: u64,
-}
-
 pub struct FoxgloveSink {
     ctx: Arc<Context>,
     clock: ClockOffset,
@@ -77,7 +69,8 @@ pub struct FoxgloveSink {
     status: Arc<RawChannel>,
     last_transform_ns: Option<u64>,
     truth_position: Option<[f64; 3]>,
-    processes: BTreeMap<String, Seen>,
+    /// The last heartbeat of each process, to tell events from repeats.
+    processes: ProcessTracker,
     latency: LatencyBook,
     last_summary_ns: Option<u64>,
     pub counters: ViewCounters,
@@ -170,7 +163,7 @@ impl FoxgloveSink {
                 .build_raw()?,
             last_transform_ns: None,
             truth_position: None,
-            processes: BTreeMap::new(),
+            processes: ProcessTracker::default(),
             latency: LatencyBook::default(),
             last_summary_ns: None,
             counters: ViewCounters::default(),
@@ -197,50 +190,26 @@ impl FoxgloveSink {
     /// refused or deadlines missed since its last heartbeat.
     fn heartbeat(&mut self, hb: &Heartbeat, t_ns: u64) {
         let name = hb.process.as_str().to_string();
-        let now = Seen {
-            pid: hb.pid,
-            state: hb.state,
-            rejected: hb.rejected,
-            deadline_misses: hb.deadline_misses,
-        };
-        let before = self.processes.insert(name.clone(), now);
-        let mut events = Vec::new();
-        match before {
-            None => events.push((
-                Level::Info,
-                format!("seen: pid {}, {}", now.pid, now.state.name()),
-            )),
-            Some(b) if b.pid != now.pid => events.push((
-                Level::Error,
-                format!("restarted: pid {} -> {}, {}", b.pid, now.pid, now.state.name()),
-            )),
-            Some(b) => {
-                if b.state != now.state {
-                    let level = if now.state == shm_types::ProcessState::DEGRADED {
+        for event in self.processes.observe(hb) {
+            let (level, message) = match event {
+                ProcessEvent::Seen { pid, state } => {
+                    (Level::Info, format!("seen: pid {pid}, {}", state.name()))
+                }
+                ProcessEvent::Restarted { from, to, state } => (
+                    Level::Error,
+                    format!("restarted: pid {from} -> {to}, {}", state.name()),
+                ),
+                ProcessEvent::StateChanged { from, to } => {
+                    let level = if to == shm_types::ProcessState::DEGRADED {
                         Level::Warning
                     } else {
                         Level::Info
                     };
-                    events.push((level, format!("{} -> {}", b.state.name(), now.state.name())));
+                    (level, format!("{} -> {}", from.name(), to.name()))
                 }
-                if now.rejected > b.rejected {
-                    events.push((
-                        Level::Warning,
-                        format!("{} inputs rejected", now.rejected - b.rejected),
-                    ));
-                }
-                if now.deadline_misses > b.deadline_misses {
-                    events.push((
-                        Level::Warning,
-                        format!(
-                            "{} input deadlines missed",
-                            now.deadline_misses - b.deadline_misses
-                        ),
-                    ));
-                }
-            }
-        }
-        for (level, message) in events {
+                ProcessEvent::Rejected(n) => (Level::Warning, format!("{n} inputs rejected")),
+                ProcessEvent::DeadlinesMissed(n) => (Level::Warning, format!("{n} input deadlines missed")),
+            };
             self.emit_log(level, &name, message, t_ns);
         }
     }
