@@ -334,6 +334,14 @@ fn a_ground_station_reads_the_status_and_commands_the_robot_and_strangers_get_no
         link["counters"]["command_unknown_command"].as_u64() > Some(1),
         "unknown commands counted: {link}"
     );
+    assert!(
+        link["counters"]["query_dropped"].as_u64() > Some(0),
+        "the flood's queries beyond the link's queues refused and counted: {link}"
+    );
+    eprintln!(
+        "queries refused by the link during the flood: {}",
+        link["counters"]["query_dropped"]
+    );
     ns.signal(supervisor, libc::SIGTERM);
     assert!(
         ns.wait(supervisor, Duration::from_secs(15)).is_some(),

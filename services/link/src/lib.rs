@@ -9,6 +9,7 @@ pub mod budget;
 pub mod commands;
 pub mod config;
 pub mod keys;
+pub mod queue;
 pub mod refusals;
 pub mod session;
 pub mod task;

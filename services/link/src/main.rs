@@ -5,7 +5,8 @@
 //! on its Zenoh key, never waiting: a put that the network cannot take is dropped by Zenoh
 //! (congestion control `Drop`), so a slow or absent ground station never slows this loop, and this
 //! loop never touches the hot chain. Queries (`status`, `latency`, `command/<name>`) are polled
-//! every [`POLL`] from bounded ring channels: a flood of queries overwrites its own oldest.
+//! every [`POLL`] from bounded queues ([`stair_link::queue`]): a flood beyond [`QUERY_QUEUE`] is
+//! refused, and counted in the heartbeat as `query_dropped`.
 
 use std::collections::HashMap;
 use std::time::Duration;
@@ -13,19 +14,19 @@ use std::time::Duration;
 use anyhow::Context;
 use shm_types::topics;
 use stair_link::commands::{Commands, Reply};
+use stair_link::queue::{self, Waiting};
 use stair_link::task::{LinkTask, Outgoing};
 use stair_link::{LinkConfig, session};
 use stair_runtime::lifecycle::process_name;
 use stair_runtime::{Flow, Runtime, Stamp, Wake, clock};
 use tracing::{info, warn};
 use zenoh::Wait;
-use zenoh::handlers::{RingChannel, RingChannelHandler};
 use zenoh::qos::CongestionControl;
 use zenoh::query::{Query, Queryable};
 
 /// How often queries are served and due telemetry is sent.
 const POLL: Duration = Duration::from_millis(20);
-/// Queries of one kind waiting to be served; older ones are overwritten by a flood.
+/// Queries of one kind waiting to be served; a flood's further queries are refused.
 const QUERY_QUEUE: usize = 16;
 
 /// Command line of the `link` binary (the supervisor passes `--config DIR`).
@@ -55,14 +56,33 @@ fn clock_offset_ns() -> i128 {
     unix - clock::monotonic_ns() as i128
 }
 
-type Queries = Queryable<RingChannelHandler<Query>>;
+/// A declared queryable (undeclared when dropped) and the queries it accepted.
+struct Queries {
+    _declared: Queryable<()>,
+    waiting: Waiting<Query>,
+}
 
-fn queryable(session: &zenoh::Session, key: String) -> anyhow::Result<Queries> {
-    session
-        .declare_queryable(&key)
-        .with(RingChannel::new(QUERY_QUEUE))
-        .wait()
-        .map_err(|e| anyhow::anyhow!("declaring queryable {key}: {e}"))
+impl Queries {
+    fn declare(session: &zenoh::Session, key: String) -> anyhow::Result<Self> {
+        let (offer, waiting) = queue::bounded(QUERY_QUEUE);
+        let declared = session
+            .declare_queryable(&key)
+            .callback(move |q| offer.offer(q))
+            .wait()
+            .map_err(|e| anyhow::anyhow!("declaring queryable {key}: {e}"))?;
+        Ok(Self {
+            _declared: declared,
+            waiting,
+        })
+    }
+
+    fn take(&self) -> Option<Query> {
+        self.waiting.take()
+    }
+
+    fn refused(&self) -> u64 {
+        self.waiting.refused()
+    }
 }
 
 fn run(cli: &Cli) -> anyhow::Result<()> {
@@ -85,9 +105,9 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("opening the Zenoh session on {:?}: {e}", config.listen))?;
     let mut task = LinkTask::new(&config, &robot, clock_offset_ns());
     let keys = task.keys().clone();
-    let status_q = queryable(&session, keys.status())?;
-    let latency_q = queryable(&session, keys.latency())?;
-    let command_q = queryable(&session, keys.commands())?;
+    let status_q = Queries::declare(&session, keys.status())?;
+    let latency_q = Queries::declare(&session, keys.latency())?;
+    let command_q = Queries::declare(&session, keys.commands())?;
     let mut commands = Commands::new(clock::monotonic_ns(), config.command_timeout_ms * 1_000_000);
     let mut waiting: HashMap<u64, Query> = HashMap::new();
     info!(robot, listen = ?config.listen, "link up: telemetry under stair/{robot}/");
@@ -116,6 +136,7 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
     };
     let mut dropped_reported = 0;
     let mut refused_reported = 0;
+    let mut flooded_reported = 0;
     rt.set_state(shm_types::ProcessState::ACTIVE);
 
     rt.run(
@@ -160,13 +181,13 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                 }
                 Wake::Timer(_) => {
                     put(task.tick(now));
-                    while let Ok(Some(q)) = status_q.try_recv() {
+                    while let Some(q) = status_q.take() {
                         let _ = q.reply(q.key_expr().clone(), task.status_json(now)).wait();
                     }
-                    while let Ok(Some(q)) = latency_q.try_recv() {
+                    while let Some(q) = latency_q.take() {
                         let _ = q.reply(q.key_expr().clone(), task.latency_json()).wait();
                     }
-                    while let Ok(Some(q)) = command_q.try_recv() {
+                    while let Some(q) = command_q.take() {
                         let name = keys
                             .command_of(q.key_expr().as_str())
                             .unwrap_or_default()
@@ -205,6 +226,16 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                         rt.telemetry()
                             .reject_n("auth_refused", refused - refused_reported);
                         refused_reported = refused;
+                    }
+                    let flooded = status_q.refused() + latency_q.refused() + command_q.refused();
+                    if flooded > flooded_reported {
+                        warn!(
+                            refused = flooded - flooded_reported,
+                            "queries refused: more than {QUERY_QUEUE} of a kind waiting"
+                        );
+                        rt.telemetry()
+                            .reject_n("query_dropped", flooded - flooded_reported);
+                        flooded_reported = flooded;
                     }
                     let dropped = task.dropped();
                     if dropped > dropped_reported {
