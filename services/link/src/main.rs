@@ -85,6 +85,21 @@ impl Queries {
     }
 }
 
+/// The growth of a running total (Zenoh's refusals, the queues', the budget's drops) since it was
+/// last looked at: the heartbeat's counters only add, so each total is reported as its increments.
+#[derive(Debug, Default)]
+struct Growth {
+    reported: u64,
+}
+
+impl Growth {
+    fn since_last(&mut self, total: u64) -> Option<u64> {
+        let grown = total.checked_sub(self.reported).filter(|&n| n > 0)?;
+        self.reported = total;
+        Some(grown)
+    }
+}
+
 fn run(cli: &Cli) -> anyhow::Result<()> {
     let dir = cli.process.config_dir()?;
     let config: LinkConfig = dir.load("link.toml")?;
@@ -134,9 +149,9 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
             warn!("reply failed: {e}");
         }
     };
-    let mut dropped_reported = 0;
-    let mut refused_reported = 0;
-    let mut flooded_reported = 0;
+    let mut auth_refused = Growth::default();
+    let mut queries_refused = Growth::default();
+    let mut budget_dropped = Growth::default();
     rt.set_state(shm_types::ProcessState::ACTIVE);
 
     rt.run(
@@ -217,30 +232,20 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                             reply(&q, &r);
                         }
                     }
-                    let refused = stair_link::refusals::refused();
-                    if refused > refused_reported {
-                        warn!(
-                            refused = refused - refused_reported,
-                            "connections refused for their credentials"
-                        );
-                        rt.telemetry()
-                            .reject_n("auth_refused", refused - refused_reported);
-                        refused_reported = refused;
+                    if let Some(n) = auth_refused.since_last(stair_link::refusals::refused()) {
+                        warn!(refused = n, "connections refused for their credentials");
+                        rt.telemetry().reject_n("auth_refused", n);
                     }
                     let flooded = status_q.refused() + latency_q.refused() + command_q.refused();
-                    if flooded > flooded_reported {
+                    if let Some(n) = queries_refused.since_last(flooded) {
                         warn!(
-                            refused = flooded - flooded_reported,
+                            refused = n,
                             "queries refused: more than {QUERY_QUEUE} of a kind waiting"
                         );
-                        rt.telemetry()
-                            .reject_n("query_dropped", flooded - flooded_reported);
-                        flooded_reported = flooded;
+                        rt.telemetry().reject_n("query_dropped", n);
                     }
-                    let dropped = task.dropped();
-                    if dropped > dropped_reported {
-                        rt.telemetry().count("budget_dropped", dropped - dropped_reported);
-                        dropped_reported = dropped;
+                    if let Some(n) = budget_dropped.since_last(task.dropped()) {
+                        rt.telemetry().count("budget_dropped", n);
                     }
                 }
                 Wake::Data(_) | Wake::Deadline(_) => return Err(wake.unrouted()),

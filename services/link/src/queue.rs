@@ -8,7 +8,7 @@
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 
 /// The sending end, moved into the Zenoh callback.
 #[derive(Debug)]
@@ -21,11 +21,9 @@ impl<T> Offer<T> {
     /// Hands `item` over, or drops it and counts it when the queue is full. Never blocks: it runs
     /// on Zenoh's threads.
     pub fn offer(&self, item: T) {
-        match self.tx.try_send(item) {
-            Ok(()) => {}
-            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
-                self.refused.fetch_add(1, Ordering::Relaxed);
-            }
+        // Full, or the loop gone (the link stopping): either way the query is not served.
+        if self.tx.try_send(item).is_err() {
+            self.refused.fetch_add(1, Ordering::Relaxed);
         }
     }
 }
