@@ -199,14 +199,19 @@ impl Vehicle {
     fn support_targets(&mut self) -> (f64, f64, f64) {
         let s = &self.state;
         let (theta, arm) = (s.theta, s.arm);
+        // Each track is judged from its own pose on the stairs (its rest pose of the last step),
+        // not from the body's: at an angle to the first riser one track's arm is on the nosing
+        // while the other is still on the floor, and the body's mean pitch would put the first
+        // track's outline below the nosing it already rides, blocking it there for good.
         let blocked = [0, 1].map(|i| {
             let m = &self.model;
+            let own = &s.bars[i];
             riser_contact(
                 &self.stairs,
                 &m.bar,
                 self.track_x(i),
-                s.z,
-                s.slope,
+                own.z,
+                own.slope,
                 theta,
                 arm,
                 m.front_climb_height,

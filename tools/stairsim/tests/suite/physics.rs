@@ -106,6 +106,29 @@ fn without_the_arms_the_first_riser_stops_the_robot() {
     assert!(last.x < 0.0 && last.pitch.abs() < 0.05, "{last:?}");
 }
 
+/// A robot put down at an angle meets the first riser with one arm before the other. That arm
+/// rides onto the nosing while the other track is still on the floor; the first must not then be
+/// judged against the riser from the body's mean pitch (below the nosing it already rides) and
+/// stopped there for good, as it was: every open-loop start at 9 deg got stuck at the first step.
+#[test]
+fn a_robot_meeting_the_first_riser_at_an_angle_still_gets_onto_the_flight() {
+    for heading_deg in [-9.0, -5.0, 5.0, 9.0] {
+        let mut s = quiet_scenario();
+        s.start.heading_deg = heading_deg;
+        let rep = run_climb(&s, &robot(), 1, &mut OpenLoop::new(0.3));
+        let on_flight = rep
+            .truth
+            .iter()
+            .any(|t| t.phase == Phase::Flight && t.pitch > 20f64.to_radians() && t.x > 0.3);
+        assert!(
+            on_flight,
+            "{heading_deg} deg: {:?}, last {:?}",
+            rep.outcome,
+            rep.truth.last()
+        );
+    }
+}
+
 #[test]
 fn walls_cannot_be_passed_and_each_scrape_is_counted() {
     let mut s = quiet_scenario();
