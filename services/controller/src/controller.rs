@@ -168,7 +168,7 @@ impl Controller {
         self.last_phase = seq.phase;
 
         let (u, r, saturated) = match (seq.steering, self.algorithm) {
-            (Steering::Stop, _) => (0.0, 0.0, false),
+            (Steering::Stop | Steering::Straight, _) => (0.0, 0.0, false),
             (steering, Algorithm::ModelBased) => {
                 let r = if steering == Steering::Climb {
                     let out = self.centering.update(t, inputs.centre);

@@ -94,6 +94,10 @@ pub struct SequencerParams {
     /// Pitch above which the robot is on the flight (mount -> climb), held for `climb_hold_s`.
     pub climb_pitch_deg: f64,
     pub climb_hold_s: f64,
+    /// Hold the heading toward the stairs on the approach and the first step. The paper did not:
+    /// its robot drove onto the first step and only then started the control algorithm, so a
+    /// robot put down at an angle reached the flight at that angle and off to the side.
+    pub steer_before_flight: bool,
     /// Arms go flat for traction after this commanded distance on the flight, or this time, whichever first.
     pub arms_flat_after_m: f64,
     pub arms_flat_after_s: f64,

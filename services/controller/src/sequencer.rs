@@ -79,6 +79,9 @@ impl Phase {
 pub enum Steering {
     /// Keep the heading at 0 (toward the stairs); no centering yet.
     HoldHeading,
+    /// Equal track speeds, no feedback: the paper's approach and first step, before "the robot
+    /// would start the control algorithm" (its section 7).
+    Straight,
     /// Heading and centering control (the climbing algorithm).
     Climb,
     /// No motion.
@@ -279,7 +282,10 @@ impl Sequencer {
         SequencerOutput {
             phase: self.s.phase,
             steering: match self.s.phase {
-                Phase::Approach | Phase::Mount => Steering::HoldHeading,
+                Phase::Approach | Phase::Mount if self.cfg.p.steer_before_flight => {
+                    Steering::HoldHeading
+                }
+                Phase::Approach | Phase::Mount => Steering::Straight,
                 Phase::Climb | Phase::Levelling => Steering::Climb,
                 Phase::Done | Phase::Aborted(_) => Steering::Stop,
             },

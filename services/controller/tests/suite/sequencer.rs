@@ -248,3 +248,35 @@ fn reset_starts_a_new_climb() {
     assert_eq!(cmd.phase, Phase::Approach);
     assert_eq!(cmd.status, CommandStatus::Active);
 }
+
+/// The paper's robot drove onto the first step before it "would start the control algorithm":
+/// with `steer_before_flight` off a robot put down 5 deg off the stairs drives straight on until
+/// it is on the flight, and steers from then on; with it on, it turns toward the stairs at once.
+#[test]
+fn before_the_flight_the_tracks_run_straight_unless_told_to_hold_the_heading() {
+    for steer in [false, true] {
+        let mut p = common::params();
+        p.sequencer.steer_before_flight = steer;
+        let mut c = Controller::new(&common::robot(), &p).unwrap();
+        let (mut before, mut on_flight) = (Vec::new(), Vec::new());
+        for k in 0..(6.0 / common::period(&p)) as usize {
+            let t = k as f64 * common::period(&p);
+            let mut i = inputs(t, pitch_deg(t), None);
+            if let Some(a) = i.attitude.as_mut() {
+                a.heading_rad = 5f64.to_radians();
+            }
+            let cmd = c.step(&i);
+            let difference = cmd.right_m_s - cmd.left_m_s;
+            match cmd.phase {
+                Phase::Approach | Phase::Mount if cmd.forward_speed_m_s > 0.05 => before.push(difference),
+                Phase::Climb => on_flight.push(difference),
+                _ => {}
+            }
+        }
+        assert!(!before.is_empty() && !on_flight.is_empty(), "steer {steer}");
+        let straight = before.iter().all(|d| d.abs() < 1e-12);
+        assert_eq!(straight, !steer, "steer {steer}: {before:?}");
+        // Positive heading (CCW) is corrected clockwise: the left track faster.
+        assert!(on_flight.iter().any(|d| *d < -0.01), "steer {steer}: {on_flight:?}");
+    }
+}
