@@ -150,8 +150,10 @@ impl ClimbSummary {
 pub struct AlgorithmSummary {
     pub algorithm: Algorithm,
     pub runs: usize,
-    /// Means over the climbs that have the metric (a climb that never reached the last nosing
-    /// has no V_eff); `completed_fraction` says how many completed.
+    /// Table 1's three figures: means over the completed climbs, as the paper's are over its
+    /// ascents (a climb that ran away or stuck has no ascent time, and its heading RMS over the
+    /// part it climbed, 50 deg and more, would let one loss in fifty add a degree to the mean);
+    /// `completed_fraction` says how many completed, and each climb keeps its own figures.
     pub v_eff_cm_s: Option<f64>,
     pub theta_rms_deg: Option<f64>,
     pub ln_dl_dr_rms: Option<f64>,
@@ -187,12 +189,15 @@ impl AlgorithmSummary {
     pub fn new(algorithm: Algorithm, climbs: Vec<ClimbSummary>) -> Self {
         let n = climbs.len();
         let m = |f: fn(&ClimbSummary) -> Option<f64>| mean(climbs.iter().map(f));
+        let ascents = |f: fn(&ClimbSummary) -> Option<f64>| {
+            mean(climbs.iter().filter(|c| c.completed).map(f))
+        };
         Self {
             algorithm,
             runs: n,
-            v_eff_cm_s: m(|c| c.v_eff_cm_s),
-            theta_rms_deg: m(|c| c.theta_rms_deg),
-            ln_dl_dr_rms: m(|c| c.ln_dl_dr_rms),
+            v_eff_cm_s: ascents(|c| c.v_eff_cm_s),
+            theta_rms_deg: ascents(|c| c.theta_rms_deg),
+            ln_dl_dr_rms: ascents(|c| c.ln_dl_dr_rms),
             completed_fraction: if n == 0 {
                 0.0
             } else {
