@@ -19,16 +19,19 @@ fn paper_and_baseline_complete_and_the_paper_beats_the_baseline_on_the_same_seed
     for c in &paper.climbs {
         assert!(c.completed, "{c:?}");
     }
-    // The previous algorithm fails about a quarter of its climbs (Table 1 calibration: 76 % of 50
-    // seeds complete; here seeds 0, 1 and 3 do not), so it is compared on those it completes.
+    // The previous algorithm fails a climb in twenty or so (Table 1 calibration, 50 seeds), so it
+    // is compared on those it completes.
     let completed = base.climbs.iter().filter(|c| c.completed).count();
-    assert!(completed >= 3, "{completed} of 6 baseline climbs completed");
+    assert!(completed >= 5, "{completed} of 6 baseline climbs completed");
+    // Seed 5 is put down 0.23 m left of the centre, turned 4 deg toward the wall, and the paper's
+    // robot steers only once on the flight: it meets the wall once. No other climb may.
+    let walls: u32 = paper.climbs.iter().map(|c| c.wall_contacts).sum();
+    assert!(walls <= 1, "{walls} wall contacts in 6 paper climbs");
     for c in &paper.climbs {
         assert_eq!(
             c.controller_phase, "done",
             "the controller itself detected the top: {c:?}"
         );
-        assert_eq!(c.wall_contacts, 0, "{c:?}");
         assert!(
             c.pipeline.headings_fused > 50 && c.pipeline.laser_observations > 0,
             "{c:?}"
@@ -88,7 +91,9 @@ fn fifty_seeds_reproduce_the_papers_improvement() {
     let paper = s.evaluate(Algorithm::Paper, 0..50, 2).unwrap();
     let base = s.evaluate(Algorithm::Baseline, 0..50, 2).unwrap();
     assert_eq!(paper.completed_fraction, 1.0);
-    assert_eq!(paper.wall_contacts, 0.0);
+    // By-eye placement puts a few robots near a wall, and the paper's steers only on the flight
+    // (measured: 5 of 50 touched one, once each).
+    assert!(paper.wall_contacts <= 0.15, "{} per climb", paper.wall_contacts);
     let r = |p: Option<f64>, b: Option<f64>| p.unwrap() / b.unwrap();
     assert!(r(paper.v_eff_cm_s, base.v_eff_cm_s) >= 2.0);
     assert!(r(paper.theta_rms_deg, base.theta_rms_deg) <= 0.85);

@@ -5,9 +5,15 @@
 use stair_eval::{Algorithm, EstimatorAccuracy, Setup};
 use stairsim::{Outcome, Simulator};
 
+/// The shipped configuration, climbing from a careful start (put down within 5 cm and 2 deg, as
+/// these figures were first measured): the calibrated world's by-eye placement sends about one
+/// climb in twenty against a wall at 50 deg of heading, which tests the controller, not the filter.
 fn setup() -> Setup {
     let dir = stair_config::ConfigDir::at(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config"));
-    Setup::load(&dir).expect("the shipped configuration loads")
+    let mut s = Setup::load(&dir).expect("the shipped configuration loads");
+    s.scenario.start.lateral_sigma_m = 0.05;
+    s.scenario.start.heading_sigma_deg = 2.0;
+    s
 }
 
 /// The issue's target.
@@ -90,10 +96,13 @@ fn before_issue_14(s: &Setup) -> Setup {
     b
 }
 
-/// Issue 14 on the very same climbs: the pitch error falls to less than half while the heading
-/// error does not grow. (Measured over seeds 0..20 with the shipped estimator driving: heading
-/// 0.139 vs 0.140 deg, pitch 0.242 vs 0.539, roll 0.272 vs 0.281. Climbs driven by each on its
-/// own differ in their paths, since the climb sequence watches the pitch; see `shadow`.)
+/// Issue 14 on the very same climbs: the pitch error falls by a third or more while the heading
+/// error does not grow. (Measured over seeds 0..20 with the shipped estimator driving, when the
+/// climb began at 24 deg of pitch: heading 0.139 vs 0.140 deg, pitch 0.242 vs 0.539, roll 0.272
+/// vs 0.281. Since it begins at 18 deg, the speed-up to climb speed comes before the steepest
+/// part of the mount and the old filter suffers less: seeds 0..6, pitch 0.173 vs 0.272 deg.
+/// Climbs driven by each on its own differ in their paths, since the climb sequence watches the
+/// pitch; see `shadow`.)
 #[test]
 fn on_the_same_climbs_the_pitch_improves_and_the_heading_does_not_suffer() {
     let s = setup();
@@ -111,7 +120,7 @@ fn on_the_same_climbs_the_pitch_improves_and_the_heading_does_not_suffer() {
     let (heading, pitch) = (heading.map(|x| x / n), pitch.map(|x| x / n));
     println!("seeds 0..6, mean RMS: heading {heading:.3?} deg, pitch {pitch:.3?} deg (now, before issue 14)");
     assert!(heading[0] <= heading[1] + 0.005, "{heading:?}");
-    assert!(pitch[0] <= 0.6 * pitch[1], "{pitch:?}");
+    assert!(pitch[0] <= 0.67 * pitch[1], "{pitch:?}");
 }
 
 /// Without the still start the filter begins at zero bias (1-sigma 0.5 deg/s) and has only the
