@@ -282,9 +282,7 @@ impl Sequencer {
         SequencerOutput {
             phase: self.s.phase,
             steering: match self.s.phase {
-                Phase::Approach | Phase::Mount if self.cfg.p.steer_before_flight => {
-                    Steering::HoldHeading
-                }
+                Phase::Approach | Phase::Mount if self.cfg.p.steer_before_flight => Steering::HoldHeading,
                 Phase::Approach | Phase::Mount => Steering::Straight,
                 Phase::Climb | Phase::Levelling => Steering::Climb,
                 Phase::Done | Phase::Aborted(_) => Steering::Stop,

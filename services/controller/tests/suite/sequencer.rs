@@ -277,6 +277,9 @@ fn before_the_flight_the_tracks_run_straight_unless_told_to_hold_the_heading() {
         let straight = before.iter().all(|d| d.abs() < 1e-12);
         assert_eq!(straight, !steer, "steer {steer}: {before:?}");
         // Positive heading (CCW) is corrected clockwise: the left track faster.
-        assert!(on_flight.iter().any(|d| *d < -0.01), "steer {steer}: {on_flight:?}");
+        assert!(
+            on_flight.iter().any(|d| *d < -0.01),
+            "steer {steer}: {on_flight:?}"
+        );
     }
 }
