@@ -189,9 +189,8 @@ impl AlgorithmSummary {
     pub fn new(algorithm: Algorithm, climbs: Vec<ClimbSummary>) -> Self {
         let n = climbs.len();
         let m = |f: fn(&ClimbSummary) -> Option<f64>| mean(climbs.iter().map(f));
-        let ascents = |f: fn(&ClimbSummary) -> Option<f64>| {
-            mean(climbs.iter().filter(|c| c.completed).map(f))
-        };
+        let ascents =
+            |f: fn(&ClimbSummary) -> Option<f64>| mean(climbs.iter().filter(|c| c.completed).map(f));
         Self {
             algorithm,
             runs: n,
