@@ -61,7 +61,9 @@ fn climb(tag: &str, seed: u64, chaos: Option<&str>) -> Climb {
     climb_with(tag, seed, chaos, &[], Duration::from_secs(240))
 }
 
-/// A climb with `extra` arguments to `stairctl climb`, ending within `limit`.
+/// A climb with `extra` arguments to `stairctl climb`, ending within `limit`, from a careful start
+/// unless `extra` names a scenario (`config/scenarios/careful_start.toml`: these tests judge the
+/// set's handling of faults, not the by-eye placement of the calibrated world).
 fn climb_with(tag: &str, seed: u64, chaos: Option<&str>, extra: &[&str], limit: Duration) -> Climb {
     let _one = ONE_CLIMB_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let mut ns = Namespace::new(tag);
@@ -71,6 +73,10 @@ fn climb_with(tag: &str, seed: u64, chaos: Option<&str>, extra: &[&str], limit: 
     cmd.args(["climb", "--sim", "--json", "--seed", &seed.to_string(), "--out"])
         .arg(&dir)
         .args(extra);
+    if !extra.contains(&"--scenario") {
+        cmd.arg("--scenario")
+            .arg(config_dir().root().join("scenarios").join("careful_start.toml"));
+    }
     if let Some(plan) = chaos {
         cmd.arg("--chaos")
             .arg(config_dir().root().join("chaos").join(plan));
