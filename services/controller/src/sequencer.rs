@@ -1,6 +1,7 @@
 //! The climb sequence (paper section 7, plus the slow-down before the landing it names as future work).
 //!
-//! Approach: arms forward, drive slowly to the first step, holding the heading. Mount: the pitch rises
+//! Approach: arms forward, drive slowly to the first step, holding the heading (or straight, with
+//! `steer_before_flight` off, as the paper's robot did). Mount: the pitch rises
 //! as the arms lift the nose onto the first step; once the pitch has been above the climbing threshold
 //! for a hold time the robot is on the flight. Climb: the heading and centering controllers steer;
 //! after a configured distance or time on the flight the arms go flat for traction. Levelling: near
