@@ -262,17 +262,21 @@ fn eval_sweeps_a_directory_of_scenarios_and_names_why_a_climb_was_given_up() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/scenarios");
     let dir = tempfile::tempdir().unwrap();
     for name in ["short_flight.toml", "sweep/too_high_riser.toml"] {
-        let text = std::fs::read_to_string(src.join(name)).unwrap();
-        let base = src.join("paper_staircase.toml");
-        let text = text
-            .replace(
-                "\"../paper_staircase.toml\"",
-                &format!("{:?}", base.display().to_string()),
+        let file = src.join(name);
+        // The copies extend their originals' bases, named by absolute path.
+        let text: String = std::fs::read_to_string(&file)
+            .unwrap()
+            .lines()
+            .map(
+                |line| match line.strip_prefix("extends = \"").and_then(|r| r.split_once('"')) {
+                    Some((base, rest)) => {
+                        let base = file.parent().unwrap().join(base);
+                        format!("extends = {:?}{rest}\n", base.display().to_string())
+                    }
+                    None => format!("{line}\n"),
+                },
             )
-            .replace(
-                "\"paper_staircase.toml\"",
-                &format!("{:?}", base.display().to_string()),
-            );
+            .collect();
         std::fs::write(dir.path().join(Path::new(name).file_name().unwrap()), text).unwrap();
     }
     let out = stairctl(
