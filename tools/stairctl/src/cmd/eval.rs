@@ -8,8 +8,9 @@
 //! sensor noise). `--compare` runs paper, baseline and beyond on the same seeds beside Table 1.
 //! `--json` prints one object with a key per algorithm run, each with `runs`, `v_eff_cm_s`,
 //! `theta_rms_deg`, `ln_dl_dr_rms`, `completed_fraction`, `wall_contacts`, `landing_speed_m_s`
-//! (means over the runs; Table 1's three over the completed ones), the estimator's error RMS over the ascent (`estimator_heading_rms_deg`,
-//! `estimator_pitch_rms_deg`, `estimator_roll_rms_deg`, each also `_worst_`) and `climbs` (the
+//! (means over the runs; Table 1's three over the completed ones), the estimator's error RMS over
+//! the ascent (`estimator_heading_rms_deg`, `estimator_pitch_rms_deg`, `estimator_roll_rms_deg`,
+//! each also `_worst_`) and `climbs` (the
 //! same per climb, plus outcome and pipeline counters). With `--compare` it also holds
 //! `calibration`: for `baseline` (against the previous algorithm's row) and `paper` (against the
 //! new one's), per metric the robot's figure, the simulated one, their ratio and whether it is
