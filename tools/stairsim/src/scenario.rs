@@ -140,6 +140,10 @@ pub struct YawTorqueNoise {
     pub correlation_time_at_ref_s: f64,
     /// correlation time ~ (v_ref / v)^exponent (disturbances come per step passed).
     pub correlation_speed_exponent: f64,
+    /// The asymmetry is one of cleat forces, so it acts only as far as the cleats engage the
+    /// edges (`slip::cleat_engagement`, both tracks' mean): straight up the flight in full, at
+    /// 12 deg of heading about a third, turned across the edges hardly at all.
+    pub follows_cleat_engagement: bool,
 }
 
 /// A kick each time the front of one track comes down on a nosing.

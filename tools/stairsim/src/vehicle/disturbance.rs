@@ -98,6 +98,7 @@ mod tests {
             ref_speed_m_s: 0.5,
             flat_ground_scale: 0.2,
             yaw_torque: YawTorqueNoise {
+                follows_cleat_engagement: false,
                 std_at_ref_nm: 2.0,
                 speed_exponent: 1.5,
                 correlation_time_at_ref_s: 0.3,

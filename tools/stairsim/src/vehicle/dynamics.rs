@@ -29,7 +29,7 @@ use super::contact::{ContactCounter, PlanarState, WallTouch, wall_forces};
 use super::disturbance::Disturbances;
 use super::drives::TrackDrive;
 use super::model::VehicleModel;
-use super::slip::{ContactState, Traction};
+use super::slip::{ContactState, Traction, cleat_engagement};
 use super::support::{BarPose, rest_pose, riser_contact};
 use crate::geometry::Staircase;
 use crate::scenario::Scenario;
@@ -347,8 +347,15 @@ impl Vehicle {
 
         let fx = force[0] + force[1] - gravity_along * cos_th - rolling + ext.fx;
         let fy = gravity_along * sin_th - lateral + ext.fy;
+        let grip = if self.scenario.disturbance.yaw_torque.follows_cleat_engagement {
+            let slip = &self.scenario.slip;
+            0.5 * (cleat_engagement(slip, s.theta, s.bars[0].nosings)
+                + cleat_engagement(slip, s.theta, s.bars[1].nosings))
+        } else {
+            1.0
+        };
         let mz = half_b * (force[1] - force[0]) + m.weight() * m.cg_ahead * sin_sl * sin_th - turning
-            + self.disturbances.yaw_torque
+            + grip * self.disturbances.yaw_torque
             + ext.mz;
 
         let st = &mut self.state;
