@@ -48,23 +48,8 @@ fn open_loop_heading_diverges_at_the_rate_of_the_paper_model() {
     robot.tracks.lateral_resistance_coeff = 0.0;
     let scenario = quiet_scenario();
     let mut sim = Simulator::new(&scenario, &robot, 1);
-    let mut a = OpenLoop::new(0.4);
+    let cmd = climb_onto_the_flight(&mut sim);
     let mut out = Vec::new();
-    let mut cmd = Command::default();
-    use stairsim::Autonomy;
-    // Climb straight until well onto the flight with the arms flat.
-    while !(sim.truth().phase == Phase::Flight && sim.truth().x > 1.2 && sim.truth().arm.abs() < 1e-6) {
-        if ((sim.time() * 1000.0).round() as u64).is_multiple_of(33) {
-            cmd = a.command(sim.time());
-        }
-        sim.step(&cmd, &mut |_| false, &mut out);
-        for d in out.drain(..) {
-            if let stairsim::Delivery::Tilt(s) = d {
-                a.on_tilt(sim.time(), &s);
-            }
-        }
-        assert!(sim.time() < 20.0);
-    }
     sim.vehicle_mut().state.theta = 0.5f64.to_radians();
     let mut samples = Vec::new();
     for k in 0..2500 {
@@ -84,6 +69,78 @@ fn open_loop_heading_diverges_at_the_rate_of_the_paper_model() {
     assert!(
         (measured - predicted).abs() < 0.2 * predicted,
         "measured {measured:.4} 1/s, paper model {predicted:.4} 1/s"
+    );
+}
+
+/// Climbs straight (open loop) until well onto the flight with the arms flat; returns the command
+/// it holds there. The heading is held at 0 on the way, whatever torques the scenario has.
+fn climb_onto_the_flight(sim: &mut Simulator) -> Command {
+    use stairsim::Autonomy;
+    let mut a = OpenLoop::new(0.4);
+    let mut out = Vec::new();
+    let mut cmd = Command::default();
+    while !(sim.truth().phase == Phase::Flight && sim.truth().x > 1.2 && sim.truth().arm.abs() < 1e-6) {
+        if ((sim.time() * 1000.0).round() as u64).is_multiple_of(33) {
+            cmd = a.command(sim.time());
+        }
+        sim.step(&cmd, &mut |_| false, &mut out);
+        for d in out.drain(..) {
+            if let stairsim::Delivery::Tilt(s) = d {
+                a.on_tilt(sim.time(), &s);
+            }
+        }
+        let st = &mut sim.vehicle_mut().state;
+        (st.y, st.theta, st.omega, st.v_lat) = (0.0, 0.0, 0.0, 0.0);
+        assert!(sim.time() < 20.0);
+    }
+    cmd
+}
+
+/// The grip asymmetry is one of cleats on edges (paper section 6.3: the force passes "almost
+/// continuously when the vehicle is facing directly up the stairs, and never when the vehicle is
+/// facing slightly angled"). Straight up the flight it turns the robot as much as a torque that
+/// ignores the cleats; turned 25 deg across the edges it hardly turns it at all.
+#[test]
+fn the_grip_asymmetry_turns_the_robot_only_as_far_as_the_cleats_engage() {
+    // Heading change over 60 ms from `theta0_deg` on the flight, same seed, same torque series
+    // (short, so that straight up the flight the heading it makes stays inside the cleats band).
+    let turn = |theta0_deg: f64, torque: bool, follows: bool| {
+        let mut s = quiet_scenario();
+        s.disturbance.yaw_torque = scenario().disturbance.yaw_torque;
+        if !torque {
+            s.disturbance.yaw_torque.std_at_ref_nm = 0.0;
+        }
+        s.disturbance.yaw_torque.follows_cleat_engagement = follows;
+        let mut sim = Simulator::new(&s, &robot(), 3);
+        let cmd = climb_onto_the_flight(&mut sim);
+        sim.vehicle_mut().state.theta = theta0_deg.to_radians();
+        let mut out = Vec::new();
+        for _ in 0..60 {
+            sim.step(&cmd, &mut |_| false, &mut out);
+            out.clear();
+        }
+        (sim.truth().heading - theta0_deg.to_radians()).to_degrees()
+    };
+    let by_torque =
+        |theta0_deg: f64, follows: bool| turn(theta0_deg, true, follows) - turn(theta0_deg, false, follows);
+    let (straight_follows, straight_full) = (by_torque(0.0, true), by_torque(0.0, false));
+    let (angled_follows, angled_full) = (by_torque(25.0, true), by_torque(25.0, false));
+    eprintln!(
+        "turn by the torque: straight {straight_follows:.3} / {straight_full:.3} deg, \
+         at 25 deg {angled_follows:.3} / {angled_full:.3} deg (engagement-following / full)"
+    );
+    assert!(
+        straight_full.abs() > 0.2,
+        "the torque turns the robot: {straight_full} deg"
+    );
+    assert!(
+        (straight_follows - straight_full).abs() < 0.1 * straight_full.abs(),
+        "straight up, the cleats engage: {straight_follows} against {straight_full} deg"
+    );
+    assert!(angled_full.abs() > 0.5, "{angled_full} deg");
+    assert!(
+        angled_follows.abs() < 0.1 * angled_full.abs(),
+        "across the edges the cleats skate: {angled_follows} against {angled_full} deg"
     );
 }
 
