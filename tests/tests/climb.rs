@@ -62,7 +62,7 @@ fn climb(tag: &str, seed: u64, chaos: Option<&str>) -> Climb {
 }
 
 /// A climb with `extra` arguments to `stairctl climb`, ending within `limit`, from a careful start
-/// unless `extra` names a scenario (`config/scenarios/careful_start.toml`: these tests judge the
+/// unless `extra` names a scenario (`config/scenarios/well_kept_stairs.toml`: these tests judge the
 /// set's handling of faults, not the by-eye placement of the calibrated world).
 fn climb_with(tag: &str, seed: u64, chaos: Option<&str>, extra: &[&str], limit: Duration) -> Climb {
     let _one = ONE_CLIMB_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
@@ -74,8 +74,12 @@ fn climb_with(tag: &str, seed: u64, chaos: Option<&str>, extra: &[&str], limit: 
         .arg(&dir)
         .args(extra);
     if !extra.contains(&"--scenario") {
-        cmd.arg("--scenario")
-            .arg(config_dir().root().join("scenarios").join("careful_start.toml"));
+        cmd.arg("--scenario").arg(
+            config_dir()
+                .root()
+                .join("scenarios")
+                .join("well_kept_stairs.toml"),
+        );
     }
     if let Some(plan) = chaos {
         cmd.arg("--chaos")

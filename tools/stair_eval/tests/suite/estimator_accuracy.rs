@@ -5,14 +5,14 @@
 use stair_eval::{Algorithm, EstimatorAccuracy, Setup};
 use stairsim::{Outcome, Simulator};
 
-/// The shipped configuration, climbing from a careful start (`scenarios/careful_start.toml`, as
+/// The shipped configuration, climbing from a careful start (`scenarios/well_kept_stairs.toml`, as
 /// these figures were first measured): the calibrated world's by-eye placement sends about one
 /// climb in twenty against a wall at 50 deg of heading, which tests the controller, not the filter.
 fn setup() -> Setup {
     let dir = stair_config::ConfigDir::at(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config"));
     let mut s = Setup::load(&dir).expect("the shipped configuration loads");
     s.scenario = dir
-        .load("scenarios/careful_start.toml")
+        .load("scenarios/well_kept_stairs.toml")
         .expect("the careful start loads");
     s
 }
