@@ -82,6 +82,34 @@ fn paper_climbs_hold_the_heading_within_half_a_degree_and_keep_the_biases() {
     }
 }
 
+/// In the calibrated world (`paper_staircase.toml`: the robot turned 6-7 deg RMS by the grip
+/// asymmetry, yaw rates of tens of deg/s) the shipped estimator, which fuses each heading at its
+/// sample's time, still holds issue 6's half degree; the paper's, fusing on arrival, does not
+/// (50 seeds: 0.09 deg against 0.48, worst climbs near 1 deg).
+#[test]
+fn in_the_calibrated_world_the_shipped_estimator_still_holds_half_a_degree() {
+    let dir = stair_config::ConfigDir::at(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config"));
+    let s = Setup::load(&dir).expect("the shipped configuration loads");
+    let (mut shipped, mut paper) = (0.0f64, 0.0f64);
+    for seed in 0..4 {
+        let (report, _, a) = s.climb_with_accuracy(Algorithm::Beyond, seed).unwrap();
+        assert_eq!(report.outcome, Outcome::ReachedTop, "seed {seed}");
+        let rms = a.heading_rms_deg.unwrap();
+        assert!(
+            rms <= MAX_HEADING_RMS_DEG,
+            "seed {seed}: heading error RMS {rms:.3} deg"
+        );
+        shipped = shipped.max(rms);
+        let (_, _, a) = s.climb_with_accuracy(Algorithm::Paper, seed).unwrap();
+        paper = paper.max(a.heading_rms_deg.unwrap());
+    }
+    println!("worst heading error RMS, seeds 0..4: shipped {shipped:.3} deg, paper's {paper:.3} deg");
+    assert!(
+        shipped < 0.5 * paper,
+        "shipped {shipped:.3}, paper {paper:.3} deg"
+    );
+}
+
 /// The estimator without issue 14's tilt fusion: no track acceleration taken out, the reading fused
 /// at its own time, no innovation-adapted noise, the old gate and accelerometer norm limit.
 fn before_issue_14(s: &Setup) -> Setup {
