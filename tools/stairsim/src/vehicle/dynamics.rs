@@ -29,7 +29,7 @@ use super::contact::{ContactCounter, PlanarState, WallTouch, wall_forces};
 use super::disturbance::Disturbances;
 use super::drives::TrackDrive;
 use super::model::VehicleModel;
-use super::slip::{ContactState, Traction, cleat_engagement};
+use super::slip::{ContactState, Traction};
 use super::support::{BarPose, rest_pose, riser_contact};
 use crate::geometry::Staircase;
 use crate::scenario::Scenario;
@@ -278,6 +278,7 @@ impl Vehicle {
         // Drives and tracks: implicit step of each track's speed against its traction.
         let mut force = [0.0; 2];
         let mut slip_speed = 0.0;
+        let mut engagement = 0.0;
         let mut drives = s.drives;
         let mut track_speed = s.track_speed;
         for i in 0..2 {
@@ -289,6 +290,7 @@ impl Vehicle {
                 on_stairs: bar.on_stairs,
             };
             let traction = Traction::new(&self.scenario.slip, &contact, s.theta, track_speed[i]);
+            engagement += 0.5 * traction.engagement;
             let (f, df) = traction.force(track_speed[i], ground[i]);
             let drive_force = torque * m.drive.force_per_torque();
             let dv = dt * (drive_force - f) / (m.track_mass + dt * df);
@@ -348,9 +350,7 @@ impl Vehicle {
         let fx = force[0] + force[1] - gravity_along * cos_th - rolling + ext.fx;
         let fy = gravity_along * sin_th - lateral + ext.fy;
         let grip = if self.scenario.disturbance.yaw_torque.follows_cleat_engagement {
-            let slip = &self.scenario.slip;
-            0.5 * (cleat_engagement(slip, s.theta, s.bars[0].nosings)
-                + cleat_engagement(slip, s.theta, s.bars[1].nosings))
+            engagement
         } else {
             1.0
         };

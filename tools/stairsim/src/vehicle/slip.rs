@@ -23,6 +23,9 @@ use crate::scenario::SlipParams;
 pub struct Traction {
     pub max_force: f64,
     pub slip_scale: f64,
+    /// `cleat_engagement` of this track: what else acts through the cleats (the grip asymmetry)
+    /// scales with it too.
+    pub engagement: f64,
     speed_floor: f64,
 }
 
@@ -55,6 +58,7 @@ impl Traction {
         Self {
             max_force: mu * contact.normal_load.max(0.0),
             slip_scale: s0,
+            engagement: c,
             speed_floor: p.slip_speed_floor_m_s,
         }
     }
