@@ -61,9 +61,9 @@ fn climb(tag: &str, seed: u64, chaos: Option<&str>) -> Climb {
     climb_with(tag, seed, chaos, &[], Duration::from_secs(240))
 }
 
-/// A climb with `extra` arguments to `stairctl climb`, ending within `limit`, from a careful start
+/// A climb with `extra` arguments to `stairctl climb`, ending within `limit`, on well-kept stairs
 /// unless `extra` names a scenario (`config/scenarios/well_kept_stairs.toml`: these tests judge the
-/// set's handling of faults, not the by-eye placement of the calibrated world).
+/// set's handling of faults, not the calibrated world's by-eye placement and grip asymmetry).
 fn climb_with(tag: &str, seed: u64, chaos: Option<&str>, extra: &[&str], limit: Duration) -> Climb {
     let _one = ONE_CLIMB_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let mut ns = Namespace::new(tag);

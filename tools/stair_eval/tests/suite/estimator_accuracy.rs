@@ -5,15 +5,23 @@
 use stair_eval::{Algorithm, EstimatorAccuracy, Setup};
 use stairsim::{Outcome, Simulator};
 
-/// The shipped configuration, climbing from a careful start (`scenarios/well_kept_stairs.toml`, as
-/// these figures were first measured): the calibrated world's by-eye placement sends about one
-/// climb in twenty against a wall at 50 deg of heading, which tests the controller, not the filter.
+fn config_dir() -> stair_config::ConfigDir {
+    stair_config::ConfigDir::at(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config"))
+}
+
+/// The shipped configuration in the calibrated world (`scenarios/paper_staircase.toml`).
+fn calibrated() -> Setup {
+    Setup::load(&config_dir()).expect("the shipped configuration loads")
+}
+
+/// The shipped configuration on well-kept stairs, put down carefully
+/// (`scenarios/well_kept_stairs.toml`, the world these figures were first measured in): the
+/// calibrated world's by-eye placement and full grip asymmetry test the controller, not the filter.
 fn setup() -> Setup {
-    let dir = stair_config::ConfigDir::at(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config"));
-    let mut s = Setup::load(&dir).expect("the shipped configuration loads");
-    s.scenario = dir
+    let mut s = calibrated();
+    s.scenario = config_dir()
         .load("scenarios/well_kept_stairs.toml")
-        .expect("the careful start loads");
+        .expect("the well-kept stairs load");
     s
 }
 
@@ -88,8 +96,7 @@ fn paper_climbs_hold_the_heading_within_half_a_degree_and_keep_the_biases() {
 /// (50 seeds: 0.09 deg against 0.48, worst climbs near 1 deg).
 #[test]
 fn in_the_calibrated_world_the_shipped_estimator_still_holds_half_a_degree() {
-    let dir = stair_config::ConfigDir::at(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config"));
-    let s = Setup::load(&dir).expect("the shipped configuration loads");
+    let s = calibrated();
     let (mut shipped, mut paper) = (0.0f64, 0.0f64);
     for seed in 0..4 {
         let (report, _, a) = s.climb_with_accuracy(Algorithm::Beyond, seed).unwrap();
