@@ -302,6 +302,10 @@ pub struct Subscriber<T: Message> {
     hop: HistogramId,
     wake: HistogramId,
     telemetry: SharedTelemetry,
+    /// This process's own samples on the topic (the CAN owner reads its writes back on
+    /// `can/bus`): no hop of its chain, and nothing they waited says where a spinner stands in
+    /// its core's round.
+    own: SourceId,
     /// Last sequence number per publisher (the topic may have several: `can/bus`).
     losses: RefCell<LossTable>,
     _services: (DataService<T>, EventService),
@@ -372,6 +376,7 @@ impl<T: Message> Subscriber<T> {
             .listener_builder()
             .create()
             .map_err(|e| fail("listener", reason(e)))?;
+        let own = SourceId::of(telemetry.borrow().process.as_str());
         let (hop, wake) = {
             let mut t = telemetry.borrow_mut();
             (
@@ -386,6 +391,7 @@ impl<T: Message> Subscriber<T> {
             deadline,
             hop,
             wake,
+            own,
             telemetry,
             losses: RefCell::new(LossTable::new(topic.qos.max_publishers)),
             _services: (data_service, event_service),
@@ -409,11 +415,15 @@ impl<T: Message> Subscriber<T> {
         let header = *sample.user_header();
         let mut t = self.telemetry.borrow_mut();
         t.samples_in += 1;
-        t.record(self.hop, header.hop_ns(received_ns));
-        // Only a sample that was there when the cycle woke can have woken it.
-        if t.cycle_start_ns >= header.published_ns && header.published_ns != 0 {
-            let woke = t.cycle_start_ns;
-            t.record(self.wake, woke - header.published_ns);
+        // Its own samples read back are no hop of the process's chain.
+        if header.source != self.own {
+            t.record(self.hop, header.hop_ns(received_ns));
+            // Only a sample that was there when the cycle woke can have woken it.
+            if t.cycle_start_ns >= header.published_ns && header.published_ns != 0 {
+                let waited = t.cycle_start_ns - header.published_ns;
+                t.record(self.wake, waited);
+                t.cycle_newest_wait_ns = Some(t.cycle_newest_wait_ns.map_or(waited, |w| w.min(waited)));
+            }
         }
         let seen = self.losses.borrow_mut().observe(header.source, header.seq);
         t.lost(self.topic, header.source, seen.lost);

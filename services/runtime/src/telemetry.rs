@@ -54,6 +54,9 @@ pub struct Telemetry {
     pub core_mask: u64,
     /// Wake-up time of the cycle being processed (0 outside the event loop).
     pub cycle_start_ns: u64,
+    /// Publication to wake-up of the newest sample received in the cycle being processed: how
+    /// long the freshest data waited, which tells a spinner where it stands in its core's round.
+    pub cycle_newest_wait_ns: Option<u64>,
     channels: Vec<Channel>,
     counters: Vec<NamedCounter>,
     /// Losses by (topic, publisher), at most [`Heartbeat::MAX_LOSSES`] pairs; the counter
@@ -83,6 +86,7 @@ impl Telemetry {
             deadline_misses: 0,
             core_mask: 0,
             cycle_start_ns: 0,
+            cycle_newest_wait_ns: None,
             channels: Vec::new(),
             // Full size from the start: a counter's first use must not allocate on the hot path.
             counters: Vec::with_capacity(Heartbeat::MAX_COUNTERS),

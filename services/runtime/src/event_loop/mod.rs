@@ -13,6 +13,7 @@ mod anticipate;
 mod blocking;
 mod spinning;
 mod timer_fd;
+mod turns;
 
 use std::cell::RefCell;
 use std::time::Duration;
@@ -135,11 +136,16 @@ impl Runtime {
             .borrow_mut()
             .loop_started(resources::thread_allocations());
         let dispatch = |wake: Wake| -> anyhow::Result<Flow> {
-            if matches!(wake, Wake::Data(_)) {
-                // Outside the hot path's accounting: a new publisher's connection allocates.
+            if matches!(wake, Wake::Data(_)) && self.options.wait != WaitMode::Spin {
+                // Outside the hot path's accounting: a new publisher's connection allocates (a
+                // spinner connects between rounds instead).
                 inputs.iter().for_each(|i| i.connect_publishers());
             }
-            self.telemetry.borrow_mut().cycle_start_ns = clock::monotonic_ns();
+            {
+                let mut t = self.telemetry.borrow_mut();
+                t.cycle_start_ns = clock::monotonic_ns();
+                t.cycle_newest_wait_ns = None;
+            }
             let (before, loans_before) = (resources::thread_allocations(), resources::thread_loans());
             let data = matches!(wake, Wake::Data(_));
             resources::set_hot_path(data);

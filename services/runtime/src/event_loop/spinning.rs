@@ -13,6 +13,7 @@ use std::time::Duration;
 use iceoryx2_bb_posix::signal::SignalHandler;
 use tracing::{debug, info};
 
+use super::turns::TurnOrder;
 use super::{Dispatch, Exit, Flow, InputId, Wake};
 use crate::{Input, Runtime, clock};
 
@@ -23,6 +24,20 @@ fn yield_core() {
         libc::sched_yield();
     }
 }
+
+/// Sleep briefly, so that the scheduler queues this spinner again, just before whichever process
+/// of its core runs when it wakes: its place in the core's round is wrong (`turns`).
+fn requeue(rt: &Runtime, late_input: &str) {
+    rt.telemetry.borrow_mut().count("turn_moves", 1);
+    debug!(
+        input = late_input,
+        "two turns behind its input: moving in the core's round"
+    );
+    std::thread::sleep(REQUEUE_SLEEP);
+}
+
+/// Long enough to be a real sleep, short enough to cost the chain at most one sample's latency.
+const REQUEUE_SLEEP: Duration = Duration::from_micros(30);
 
 /// One round over the inputs: dispatch each that has data, `on_data(i)` just before. `Some(exit)`
 /// when the handler stopped.
@@ -131,23 +146,36 @@ pub(super) fn run(
             })
         })
         .collect();
+    let mut turns = TurnOrder::new(inputs.len(), std::process::id());
+    let mut previous_round_start = now;
     debug!(process = rt.name(), "spinning on {} inputs", inputs.len());
-    loop {
-        if SignalHandler::termination_requested() {
+    for round in 0u64.. {
+        // A signal's flag sits behind a mutex: looked at every few rounds (microseconds apart).
+        if round % HOUSEKEEPING_ROUNDS == 0 && SignalHandler::termination_requested() {
             info!(process = rt.name(), "termination requested");
             return Ok(Exit::Signal);
         }
         let mut any = false;
-        let received_at = clock::monotonic_ns();
-        let exit = poll_round(inputs, dispatch, &mut |i| {
+        let round_start = clock::monotonic_ns();
+        let round_ns = round_start.saturating_sub(previous_round_start);
+        previous_round_start = round_start;
+        for (i, input) in inputs.iter().enumerate() {
+            if !input.has_data() {
+                continue;
+            }
             any = true;
             if let Some(s) = silences[i].as_mut() {
-                s.since_ns = received_at;
+                s.since_ns = round_start;
             }
-            Ok(())
-        })?;
-        if let Some(exit) = exit {
-            return Ok(exit);
+            if dispatch(Wake::Data(InputId::of(*input)))? == Flow::Stop {
+                return Ok(Exit::Stopped);
+            }
+            let waited = rt.telemetry.borrow().cycle_newest_wait_ns;
+            if let Some(waited) = waited
+                && turns.observe(i, waited, round_ns)
+            {
+                requeue(rt, inputs[i].name());
+            }
         }
         let now = clock::monotonic_ns();
         for (i, t) in timers.iter_mut().enumerate() {
@@ -174,11 +202,19 @@ pub(super) fn run(
         if latency.due(now) {
             rt.publish_latency()?;
         }
-        if !any {
-            yield_core();
+        if !any && round % HOUSEKEEPING_ROUNDS == 1 {
+            // New publishers are connected between data, never in front of it: iceoryx2
+            // allocates for a new connection, and the stage next in turn waits for this one.
+            inputs.iter().for_each(|i| i.connect_publishers());
         }
+        // After data too: what this round published is the next stage's to take, now.
+        yield_core();
     }
+    unreachable!("the rounds of a spinner do not run out")
 }
+
+/// Rounds between looks at the termination flag and for new publishers.
+const HOUSEKEEPING_ROUNDS: u64 = 8;
 
 #[cfg(test)]
 mod tests {
