@@ -141,7 +141,10 @@ pub fn run(
     let (mut frames_published, mut truth_published, mut frame_number) = (0u64, 0u64, 0u32);
     rt.set_state(ProcessState::ACTIVE);
 
-    let exit = rt.run(&[&can_rx, &fault_rx, &command_rx], &[PHYSICS_TICK, DEVICES_PERIOD], |wake| {
+    // The track commands carry the arm angle, read at each physics step rather than woken for:
+    // a listener never drained stays notified, so the controller's publish costs no syscall to
+    // wake this process (about 20 us on the hot chain's core of a VM, every command).
+    let exit = rt.run(&[&can_rx, &fault_rx], &[PHYSICS_TICK, DEVICES_PERIOD], |wake| {
         let now = clock::monotonic_ns();
         let mut faults_changed = false;
         match wake {
@@ -166,15 +169,13 @@ pub fn run(
                     }
                 }
             }
-            Wake::Data(i) if i.is(&command_rx) => {
+            Wake::Timer(1) => devices_tx.send(Stamp::sensor(now), &devices)?,
+            Wake::Timer(_) => {
                 if let Some(c) = command_rx.receive_latest()?
                     && !world.set_arm(c.arm_angle_rad)
                 {
                     rt.telemetry().reject("arm_not_finite");
                 }
-            }
-            Wake::Timer(1) => devices_tx.send(Stamp::sensor(now), &devices)?,
-            Wake::Timer(_) => {
                 if let Some(port) = can_socket.as_mut() {
                     port.maintain(now);
                     port.drain(now, |f| world.on_can_frame(f, now, &mut out));
