@@ -4,8 +4,8 @@
 //! `ddsperf` one-way where it is installed.
 //!
 //! Layout: the source (the gyro board's stand-in) on `--source-core`, the three hot stages on
-//! `--hot-core`, all at one SCHED_FIFO priority where the OS grants it (a spinning stage yields
-//! its core only to stages of its own priority). Each strategy is measured after a warm-up:
+//! `--hot-core`, all at one priority (a spinning stage yields its core only to stages of its own
+//! priority): SCHED_FIFO 80 where the OS grants it, SCHED_OTHER when they spin. Each strategy is measured after a warm-up:
 //! its histograms are the difference of two snapshots, its CPU the difference of two heartbeats.
 
 mod dds;
@@ -37,9 +37,10 @@ const STRATEGIES: [WaitStrategy; 3] = [
     WaitStrategy::SpinThenBlock,
     WaitStrategy::Spin,
 ];
-/// The hot stages' one priority, the source's above it (the gyro board is hardware).
-const HOT_PRIORITY: u8 = 80;
+/// The source's SCHED_FIFO priority, above the hot stages' (the gyro board is hardware).
 const SOURCE_PRIORITY: u8 = 85;
+/// The hot stages' SCHED_FIFO priority when they sleep between samples.
+const DEFAULT_HOT_PRIORITY: u8 = 80;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -57,6 +58,12 @@ pub struct Args {
     spin_window_us: u64,
     #[arg(long, default_value_t = 1)]
     hot_core: usize,
+    /// The hot stages' one SCHED_FIFO priority, 0 for SCHED_OTHER. Default: 80 for `block` and
+    /// `spin_then_block`, 0 for `spin`: a core of SCHED_FIFO spinners is taken from them for up to
+    /// 50 ms of every second (the kernel's fair server, `sched_rt_runtime_us`) whenever an
+    /// ordinary task waits on it, and the gyro's frames pile up meanwhile.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..85))]
+    hot_priority: Option<u8>,
     #[arg(long, default_value_t = 0)]
     source_core: usize,
     /// Leave out bare iceoryx2 and DDS.
@@ -102,6 +109,9 @@ pub struct ChainResult {
     pub hot_path_allocations: Option<u64>,
     /// Page faults of the hot stages during the measurement.
     pub page_faults: u64,
+    /// Moves each hot stage made in its core's round since it started (the runtime's
+    /// `turn_moves`: a spinner two turns behind its input sleeps once to be queued again).
+    pub turn_moves: BTreeMap<String, u64>,
 }
 
 #[derive(Debug, Serialize)]
@@ -188,7 +198,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "count": args.count,
             "hot_core": args.hot_core,
             "source_core": args.source_core,
-            "hot_priority": HOT_PRIORITY,
+            "hot_priority": args.hot_priority.map_or("by strategy: 80, spin 0".into(), serde_json::Value::from),
             "spin_window_us": args.spin_window_us,
             "cores_online": std::thread::available_parallelism().map_or(0, |n| n.get()),
         }),
@@ -275,7 +285,7 @@ fn spawn_stage(
             } else {
                 0
             };
-            (args.hot_core, HOT_PRIORITY, wait, window)
+            (args.hot_core, hot_priority(args, wait), wait, window)
         }
     };
     let stage_arg = match stage {
@@ -294,6 +304,15 @@ fn spawn_stage(
         .stdout(Stdio::null())
         .spawn()
         .with_context(|| format!("starting bench stage {stage_arg}"))
+}
+
+/// The hot stages' priority for `wait`: `--hot-priority`, else SCHED_FIFO 80 for the strategies
+/// that sleep and SCHED_OTHER for `spin`.
+fn hot_priority(args: &Args, wait: WaitStrategy) -> u8 {
+    args.hot_priority.unwrap_or(match wait {
+        WaitStrategy::Spin => 0,
+        WaitStrategy::Block | WaitStrategy::SpinThenBlock => DEFAULT_HOT_PRIORITY,
+    })
 }
 
 /// What the observer has seen of the chain so far.
@@ -471,6 +490,7 @@ fn chain_result(
         cpu_percent_by_stage: BTreeMap::new(),
         hot_path_allocations: Some(0),
         page_faults: 0,
+        turn_moves: BTreeMap::new(),
     };
     for (key, h) in after {
         let (process, kind, channel) = key;
@@ -500,6 +520,8 @@ fn chain_result(
         let Some(b) = hb_before.get(process) else { continue };
         let cpu =
             a.resources.cpu_ns.saturating_sub(b.resources.cpu_ns) as f64 / wall.as_nanos() as f64 * 100.0;
+        let moves = a.counters.iter().find(|c| c.name.as_str() == "turn_moves");
+        r.turn_moves.insert(process.clone(), moves.map_or(0, |c| c.value));
         r.cpu_percent += cpu;
         r.cpu_percent_by_stage.insert(process.clone(), cpu);
         let allocs = a
