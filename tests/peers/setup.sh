@@ -5,6 +5,14 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
+# Cyclone DDS's ddsperf, the peer `stairctl bench chain` measures the hot chain's hops against
+# (no test needs it; the bench says so where it is absent). Best effort: Debian's package, as root.
+if ! command -v ddsperf >/dev/null && command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then
+    echo "peers setup: installing cyclonedds-tools (ddsperf) for stairctl bench chain"
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q cyclonedds-tools >/dev/null 2>&1 \
+        || echo "peers setup: cyclonedds-tools not installed; bench chain will report DDS absent"
+fi
+
 if python3 -c "import websockets, google.protobuf, zenoh" 2>/dev/null; then
     exit 0
 fi
