@@ -159,6 +159,10 @@ pub(super) fn run(
         let round_start = clock::monotonic_ns();
         let round_ns = round_start.saturating_sub(previous_round_start);
         previous_round_start = round_start;
+        // In the order given, up to the first input with data: its handler drains it and the core
+        // goes to the stage next in turn, which waits for what it published, not for this
+        // process to poll the rest (each poll looks at every publisher's queue). The rest is the
+        // next round's, a turn later.
         for (i, input) in inputs.iter().enumerate() {
             if !input.has_data() {
                 continue;
@@ -176,6 +180,7 @@ pub(super) fn run(
             {
                 requeue(rt, inputs[i].name());
             }
+            break;
         }
         let now = clock::monotonic_ns();
         for (i, t) in timers.iter_mut().enumerate() {
@@ -218,7 +223,79 @@ const HOUSEKEEPING_ROUNDS: u64 = 8;
 
 #[cfg(test)]
 mod tests {
+    use std::cell::Cell;
+
+    use shm_types::{GyroSample, LatencyKind, Message, TiltSample, topics};
+
     use super::*;
+    use crate::{RuntimeOptions, Stamp, WaitMode};
+
+    /// Two inputs with data at once: each is handled (the first listed first), nothing is lost or
+    /// reordered, and the process's own samples are counted in but recorded as no hop.
+    #[test]
+    fn a_spinner_serves_every_input_in_order_and_records_no_hop_for_its_own_samples() {
+        let ipc = stair_config::ipc::IpcConfig {
+            prefix: format!("spinrounds{}_", std::process::id()),
+            root_path: "/tmp/iceoryx2/".into(),
+            creation_timeout_ms: 500,
+            cleanup_dead_nodes: true,
+        };
+        {
+            let options = RuntimeOptions {
+                wait: WaitMode::Spin,
+                ..RuntimeOptions::default()
+            };
+            let rt = Runtime::start("spinrounds", &ipc, options).unwrap();
+            let gyro_rx = rt.subscriber(&topics::GYRO, None).unwrap();
+            let tilt_rx = rt.subscriber(&topics::TILT, None).unwrap();
+            let gyro_tx = rt.publisher(&topics::GYRO).unwrap();
+            let tilt_tx = rt.publisher(&topics::TILT).unwrap();
+            let (sent, gyro_seen, tilt_seen) = (Cell::new(0u32), Cell::new(0u32), Cell::new(0u32));
+            // Which input each handled wake-up was.
+            let order = std::cell::RefCell::new(Vec::new());
+            rt.run(&[&gyro_rx, &tilt_rx], &[Duration::from_millis(2)], |wake| {
+                match wake {
+                    Wake::Timer(_) => {
+                        if sent.get() == 20 {
+                            return Ok(Flow::Stop);
+                        }
+                        sent.set(sent.get() + 1);
+                        let now = clock::monotonic_ns();
+                        let mut g = GyroSample::zeroed();
+                        g.board_seq = sent.get();
+                        gyro_tx.send(Stamp::sensor(now), &g)?;
+                        tilt_tx.send(Stamp::sensor(now), &TiltSample::zeroed())?;
+                    }
+                    Wake::Data(i) if i.is(&gyro_rx) => {
+                        order.borrow_mut().push('g');
+                        while let Some(g) = gyro_rx.receive()? {
+                            assert_eq!(g.board_seq, gyro_seen.get() + 1, "in order, none lost");
+                            gyro_seen.set(g.board_seq);
+                        }
+                    }
+                    Wake::Data(i) if i.is(&tilt_rx) => {
+                        order.borrow_mut().push('t');
+                        while tilt_rx.receive()?.is_some() {
+                            tilt_seen.set(tilt_seen.get() + 1);
+                        }
+                    }
+                    Wake::Data(_) | Wake::Deadline(_) => {}
+                }
+                Ok(Flow::Continue)
+            })
+            .unwrap();
+            assert_eq!((gyro_seen.get(), tilt_seen.get()), (20, 20));
+            // The loop offers every input once before it spins (nothing queued then); after
+            // that, each timer's pair of samples: gyro, then tilt.
+            let handled: String = order.borrow().iter().skip(2).collect();
+            assert_eq!(handled, "gt".repeat(20));
+            let mut t = rt.telemetry();
+            assert_eq!(t.samples_in, 40);
+            let hop = t.histogram(LatencyKind::HOP, topics::GYRO.name);
+            assert_eq!(t.histogram_of(hop).len(), 0, "its own samples are no hop");
+        }
+        let _ = crate::iceoryx::remove_prefix_leftovers(&ipc.prefix);
+    }
 
     #[test]
     fn a_periodic_duty_fires_once_per_period_and_once_after_a_stall() {
