@@ -157,11 +157,7 @@ fn losses(hb: &Heartbeat, names: &BTreeMap<u32, String>) -> Vec<Loss> {
         })
         .collect();
     // Pairs beyond the heartbeat's table are only in the total; show them as such, not as nothing.
-    let total = hb
-        .counters
-        .iter()
-        .find(|c| c.name.as_str() == "samples_lost")
-        .map_or(0, |c| c.value);
+    let total = hb.counter("samples_lost");
     let listed: u64 = rows.iter().map(|l| l.lost).sum();
     if total > listed {
         rows.push(Loss {

@@ -127,6 +127,15 @@ pub struct Heartbeat {
 impl Heartbeat {
     pub const MAX_COUNTERS: usize = 24;
     pub const MAX_LOSSES: usize = 8;
+
+    /// The named counter's value, 0 when this heartbeat carries none of that name (a counter
+    /// appears with its first count).
+    pub fn counter(&self, name: &str) -> u64 {
+        self.counters
+            .iter()
+            .find(|c| c.name.as_str() == name)
+            .map_or(0, |c| c.value)
+    }
 }
 
 /// What a latency histogram measures.

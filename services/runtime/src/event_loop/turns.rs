@@ -22,8 +22,9 @@
 const BASE_WINDOW: u32 = 48;
 /// At least this share of a window's samples late (per mille) is "almost always".
 const LATE_PER_MILLE: u32 = 800;
-/// A failing spinner waits at most this many windows between moves.
-const MAX_BACKOFF: u32 = 1024;
+/// A failing spinner waits at most this many windows between moves (about 2 s at 1 kHz): a move
+/// costs one sample 30 us, and a chain left two turns per hop costs every sample.
+const MAX_BACKOFF: u32 = 32;
 
 /// One input's samples in the current window.
 #[derive(Debug, Clone, Copy, Default)]
@@ -138,7 +139,8 @@ mod tests {
         // The move helped: on time from now on, no further move.
         assert_eq!(feed(&mut t, 0, 5 * window, 3_000, 9_000), 0);
 
-        // Late again, for good: moves come ever further apart (1, 2, 4, ... windows between).
+        // Late again, for good: moves come ever further apart (1, 2, 4, ... windows between, up
+        // to MAX_BACKOFF).
         let mut moves_at = Vec::new();
         for k in 0..200 * window {
             if t.observe(0, 6_000, 9_000) {
@@ -147,7 +149,7 @@ mod tests {
         }
         let gaps: Vec<u32> = moves_at.windows(2).map(|w| w[1] - w[0]).collect();
         assert_eq!(moves_at[0], 0);
-        assert_eq!(gaps[..5], [3, 5, 9, 17, 33]);
+        assert_eq!(gaps[..6], [3, 5, 9, 17, 33, 33]);
     }
 
     #[test]

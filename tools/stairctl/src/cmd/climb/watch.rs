@@ -34,6 +34,8 @@ pub struct ClimbResources {
     pub hot_path_loans: u64,
     /// Every allocation of the event loop's thread (heartbeats, snapshots, the WaitSet included).
     pub loop_allocations: Option<u64>,
+    /// Moves a spinner made in its core's round while the robot climbed (`turn_moves`).
+    pub turn_moves: u64,
 }
 
 /// The robot counts as moving above this ground speed (m/s): the start of a plan's clock.
@@ -252,6 +254,9 @@ impl Watch {
                             hot_path_loans: b.hot_path_loans.saturating_sub(a.hot_path_loans),
                             loop_allocations: counted
                                 .then(|| b.loop_allocations.saturating_sub(a.loop_allocations)),
+                            turn_moves: now
+                                .counter("turn_moves")
+                                .saturating_sub(then.counter("turn_moves")),
                         },
                     )
                 })

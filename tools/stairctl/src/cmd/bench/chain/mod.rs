@@ -520,8 +520,7 @@ fn chain_result(
         let Some(b) = hb_before.get(process) else { continue };
         let cpu =
             a.resources.cpu_ns.saturating_sub(b.resources.cpu_ns) as f64 / wall.as_nanos() as f64 * 100.0;
-        let moves = a.counters.iter().find(|c| c.name.as_str() == "turn_moves");
-        r.turn_moves.insert(process.clone(), moves.map_or(0, |c| c.value));
+        r.turn_moves.insert(process.clone(), a.counter("turn_moves"));
         r.cpu_percent += cpu;
         r.cpu_percent_by_stage.insert(process.clone(), cpu);
         let allocs = a
