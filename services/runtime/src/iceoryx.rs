@@ -64,3 +64,15 @@ pub fn remove_prefix_leftovers(prefix: &str) -> std::io::Result<Vec<std::path::P
     }
     Ok(removed)
 }
+
+/// A namespace of its own for one of this crate's unit tests (`tag` and the test process's pid),
+/// in the default root.
+#[cfg(test)]
+pub(crate) fn test_ipc(tag: &str) -> IpcConfig {
+    IpcConfig {
+        prefix: format!("{tag}{}_", std::process::id()),
+        root_path: "/tmp/iceoryx2/".into(),
+        creation_timeout_ms: 500,
+        cleanup_dead_nodes: true,
+    }
+}

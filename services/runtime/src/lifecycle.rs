@@ -263,12 +263,7 @@ mod tests {
     /// their own.
     #[test]
     fn requests_are_answered_once_and_retries_replayed() {
-        let ipc = stair_config::ipc::IpcConfig {
-            prefix: format!("lc{}_", std::process::id()),
-            root_path: "/tmp/iceoryx2/".into(),
-            creation_timeout_ms: 500,
-            cleanup_dead_nodes: true,
-        };
+        let ipc = crate::iceoryx::test_ipc("lc");
         {
             let managed = Runtime::start("ctl", &ipc, crate::RuntimeOptions::default()).unwrap();
             let endpoint = LifecycleEndpoint::open(&managed).unwrap();

@@ -223,12 +223,7 @@ mod tests {
 
     #[test]
     fn data_whose_notification_was_lost_is_taken_at_the_next_timer() {
-        let ipc = stair_config::ipc::IpcConfig {
-            prefix: format!("sweep{}_", std::process::id()),
-            root_path: "/tmp/iceoryx2/".into(),
-            creation_timeout_ms: 500,
-            cleanup_dead_nodes: true,
-        };
+        let ipc = crate::iceoryx::test_ipc("sweep");
         {
             let rt = Runtime::start("sweep", &ipc, RuntimeOptions::default()).unwrap();
             let rx = rt.subscriber(&topics::GYRO, None).unwrap();

@@ -234,12 +234,7 @@ mod tests {
     /// reordered, and the process's own samples are counted in but recorded as no hop.
     #[test]
     fn a_spinner_serves_every_input_in_order_and_records_no_hop_for_its_own_samples() {
-        let ipc = stair_config::ipc::IpcConfig {
-            prefix: format!("spinrounds{}_", std::process::id()),
-            root_path: "/tmp/iceoryx2/".into(),
-            creation_timeout_ms: 500,
-            cleanup_dead_nodes: true,
-        };
+        let ipc = crate::iceoryx::test_ipc("spinrounds");
         {
             let options = RuntimeOptions {
                 wait: WaitMode::Spin,

@@ -5,8 +5,9 @@
 //!
 //! Layout: the source (the gyro board's stand-in) on `--source-core`, the three hot stages on
 //! `--hot-core`, all at one priority (a spinning stage yields its core only to stages of its own
-//! priority): SCHED_FIFO 80 where the OS grants it, SCHED_OTHER when they spin. Each strategy is measured after a warm-up:
-//! its histograms are the difference of two snapshots, its CPU the difference of two heartbeats.
+//! priority): SCHED_FIFO 80 where the OS grants it, SCHED_OTHER when they spin. Each strategy is
+//! measured after a warm-up: its histograms are the difference of two snapshots, its CPU the
+//! difference of two heartbeats.
 
 mod dds;
 pub mod stage;
