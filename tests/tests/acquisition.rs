@@ -277,11 +277,7 @@ fn the_laser_process_publishes_scans_from_the_emulated_lms200_over_a_pty() {
     assert!(eventually(Duration::from_secs(3), || {
         while let Some(hb) = beats.receive().unwrap() {
             if hb.process.as_str() == "acq-laser" {
-                telegrams = hb
-                    .counters
-                    .iter()
-                    .find(|c| c.name.as_str() == "telegrams")
-                    .map_or(0, |c| c.value);
+                telegrams = hb.counter("telegrams");
             }
         }
         telegrams >= 3

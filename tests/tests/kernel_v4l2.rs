@@ -107,12 +107,7 @@ impl Camera {
     }
 
     fn counter(&mut self, name: &str) -> u64 {
-        self.heartbeat().map_or(0, |h| {
-            h.counters
-                .iter()
-                .find(|c| c.name.as_str() == name)
-                .map_or(0, |c| c.value)
-        })
+        self.heartbeat().map_or(0, |h| h.counter(name))
     }
 
     fn counters(&mut self) -> String {

@@ -293,14 +293,7 @@ impl Rig {
     }
 
     pub fn counter(&mut self, name: &str) -> u64 {
-        self.heartbeat()
-            .and_then(|h| {
-                h.counters
-                    .iter()
-                    .find(|c| c.name.as_str() == name)
-                    .map(|c| c.value)
-            })
-            .unwrap_or(0)
+        self.heartbeat().map_or(0, |h| h.counter(name))
     }
 
     pub fn counters(&mut self) -> Vec<(String, u64)> {
