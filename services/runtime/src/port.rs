@@ -3,6 +3,7 @@
 
 use core::ops::Deref;
 use std::cell::{Cell, RefCell};
+use std::rc::{Rc, Weak};
 use std::time::Duration;
 
 use iceoryx2::port::listener::Listener;
@@ -85,7 +86,7 @@ fn retry_open<S, E>(mut open: impl FnMut() -> Result<S, E>) -> Result<S, E> {
 /// Publishes `T` on one topic: stamps the header, notifies the readers, records processing time.
 pub struct Publisher<T: Message> {
     topic: &'static str,
-    data: DataPublisher<T>,
+    data: Rc<LoanPort<T>>,
     notifier: Notifier<ipc::Service>,
     source: SourceId,
     seq: Cell<u64>,
@@ -94,6 +95,53 @@ pub struct Publisher<T: Message> {
     telemetry: SharedTelemetry,
     // Keep the services open for as long as the ports live.
     _services: (DataService<T>, EventService),
+}
+
+/// The iceoryx2 publisher, and the sample loaned ahead for its next publication.
+///
+/// A loan first takes back every sample the readers released, reading each reader's queue in
+/// shared memory. A stage that publishes only now and then finds those lines cold: the
+/// controller's loan of a track command cost 5 us p50 in a spinning climb, more than the control
+/// step and the send together. A spinner therefore loans its next sample in a round without data
+/// ([`Runtime::loan_ahead`](crate::Runtime::loan_ahead)), and the publication takes it ready.
+struct LoanPort<T: Message> {
+    topic: &'static str,
+    data: DataPublisher<T>,
+    ahead: RefCell<Option<Loan<T>>>,
+}
+
+/// A publisher that can loan its next sample ahead, type-erased for the runtime's list.
+pub(crate) trait LoanAhead {
+    /// Loan the next sample unless one is held already (a full pool leaves it for next time).
+    fn loan_ahead(&self);
+}
+
+/// Every publisher of a process, to loan ahead between data; dropped publishers fall out.
+pub(crate) type LoansAhead = Rc<RefCell<Vec<Weak<dyn LoanAhead>>>>;
+
+impl<T: Message> LoanPort<T> {
+    fn loan(&self) -> Result<Loan<T>, RuntimeError> {
+        let mut uninit = self.data.loan_uninit().map_err(|e| RuntimeError::Send {
+            topic: self.topic,
+            reason: reason(e),
+        })?;
+        crate::resources::loan_made();
+        // SAFETY: `Message` guarantees the all-zero pattern is a valid T; the loan is exclusively ours.
+        let sample = unsafe {
+            core::ptr::write_bytes(uninit.payload_mut().as_mut_ptr(), 0, 1);
+            uninit.assume_init()
+        };
+        Ok(Loan { sample })
+    }
+}
+
+impl<T: Message> LoanAhead for LoanPort<T> {
+    fn loan_ahead(&self) {
+        let mut ahead = self.ahead.borrow_mut();
+        if ahead.is_none() {
+            *ahead = self.loan().ok();
+        }
+    }
 }
 
 impl<T: Message> core::fmt::Debug for Publisher<T> {
@@ -133,11 +181,13 @@ impl Stamp {
 }
 
 impl<T: Message> Publisher<T> {
+    /// `ahead`: the list of the runtime's publishers that loan ahead, or none (its own telemetry).
     pub(crate) fn create(
         node: &Node<ipc::Service>,
         topic: &Topic<T>,
         process: &str,
         telemetry: SharedTelemetry,
+        ahead: Option<&LoansAhead>,
     ) -> Result<Self, RuntimeError> {
         let (data_service, event_service) = open_topic(node, topic)?;
         let fail = |port, e: String| RuntimeError::CreatePort {
@@ -161,6 +211,15 @@ impl<T: Message> Publisher<T> {
                 t.histogram(LatencyKind::NOTIFY, topic.name),
             )
         };
+        let data = Rc::new(LoanPort {
+            topic: topic.name,
+            data,
+            ahead: RefCell::new(None),
+        });
+        if let Some(list) = ahead {
+            let port: Rc<dyn LoanAhead> = data.clone();
+            list.borrow_mut().push(Rc::downgrade(&port));
+        }
         Ok(Self {
             topic: topic.name,
             data,
@@ -187,10 +246,13 @@ impl<T: Message> Publisher<T> {
     /// rarely calls this periodically, so a late reader of a state topic gets the value at once).
     pub fn update_connections(&self) -> Result<(), RuntimeError> {
         use iceoryx2::port::update_connections::UpdateConnections;
-        self.data.update_connections().map_err(|e| RuntimeError::Send {
-            topic: self.topic,
-            reason: reason(e),
-        })
+        self.data
+            .data
+            .update_connections()
+            .map_err(|e| RuntimeError::Send {
+                topic: self.topic,
+                reason: reason(e),
+            })
     }
 
     /// Copy `value` into shared memory and publish it.
@@ -203,19 +265,13 @@ impl<T: Message> Publisher<T> {
         self.publish(sample, stamp)
     }
 
-    /// Borrow a zero-initialised sample in shared memory to fill in place (no copy: camera frames).
+    /// Borrow a zero-initialised sample in shared memory to fill in place (no copy: camera frames):
+    /// the one loaned ahead, if any.
     pub fn loan(&self) -> Result<Loan<T>, RuntimeError> {
-        let mut uninit = self.data.loan_uninit().map_err(|e| RuntimeError::Send {
-            topic: self.topic,
-            reason: reason(e),
-        })?;
-        crate::resources::loan_made();
-        // SAFETY: `Message` guarantees the all-zero pattern is a valid T; the loan is exclusively ours.
-        let sample = unsafe {
-            core::ptr::write_bytes(uninit.payload_mut().as_mut_ptr(), 0, 1);
-            uninit.assume_init()
-        };
-        Ok(Loan { sample })
+        match self.data.ahead.borrow_mut().take() {
+            Some(loan) => Ok(loan),
+            None => self.data.loan(),
+        }
     }
 
     /// Stamp the header of a filled loan, publish it and wake the readers.
@@ -494,5 +550,44 @@ impl<T: Message> Input for Subscriber<T> {
         use iceoryx2::port::update_connections::UpdateConnections;
         // A failure here is the receive's to report.
         let _ = self.data.update_connections();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use shm_types::{GyroSample, Message, topics};
+
+    use crate::{Runtime, RuntimeOptions, Stamp};
+
+    /// A sample loaned ahead is the next one published, zeroed and then filled, and a publisher
+    /// holds at most one; a dropped publisher leaves the runtime's list.
+    #[test]
+    fn a_sample_loaned_ahead_is_published_next_and_a_dropped_publisher_leaves_the_list() {
+        let ipc = crate::iceoryx::test_ipc("loanahead");
+        {
+            let rt = Runtime::start("loanahead", &ipc, RuntimeOptions::default()).unwrap();
+            let rx = rt.subscriber(&topics::GYRO, None).unwrap();
+            let tx = rt.publisher(&topics::GYRO).unwrap();
+            rt.loan_ahead();
+            rt.loan_ahead();
+            // The topic allows two loans: the one held ahead and one more.
+            let ahead = tx.loan().unwrap();
+            let fresh = tx.loan().unwrap();
+            assert!(tx.loan().is_err(), "only one sample is held ahead");
+            drop((ahead, fresh));
+            rt.loan_ahead();
+            let mut g = GyroSample::zeroed();
+            g.board_seq = 7;
+            tx.send(Stamp::sensor(1), &g).unwrap();
+            let got = rx.receive().unwrap().expect("the sample loaned ahead, published");
+            assert_eq!(got.board_seq, 7);
+            assert_eq!(got.rates_rad_s, [0.0; 3]);
+            drop(got);
+            assert_eq!(rt.loans_ahead.borrow().len(), 1);
+            drop(tx);
+            rt.loan_ahead();
+            assert_eq!(rt.loans_ahead.borrow().len(), 0, "the dropped publisher is gone");
+        }
+        let _ = crate::iceoryx::remove_prefix_leftovers(&ipc.prefix);
     }
 }

@@ -11,6 +11,7 @@ use stair_config::processes::ProcessSet;
 
 use crate::error::reason;
 use crate::event_loop::WaitMode;
+use crate::port::LoansAhead;
 use crate::realtime::{self, RealtimeReport};
 use crate::resources;
 use crate::telemetry::{SharedTelemetry, Telemetry};
@@ -69,6 +70,7 @@ pub struct Runtime {
     // Field order is drop order: ports before the node that owns them.
     heartbeat: Option<Publisher<Heartbeat>>,
     latency: Option<Publisher<LatencySnapshot>>,
+    pub(crate) loans_ahead: LoansAhead,
     pub(crate) telemetry: SharedTelemetry,
     pub(crate) options: RuntimeOptions,
     realtime: RealtimeReport,
@@ -126,12 +128,14 @@ impl Runtime {
                     &topics::HEARTBEAT,
                     name,
                     telemetry.clone(),
+                    None,
                 )?),
                 Some(Publisher::create(
                     &node,
                     &topics::LATENCY,
                     name,
                     telemetry.clone(),
+                    None,
                 )?),
             )
         } else {
@@ -141,6 +145,7 @@ impl Runtime {
             name: name.to_string(),
             heartbeat,
             latency,
+            loans_ahead: LoansAhead::default(),
             telemetry,
             options,
             realtime,
@@ -171,7 +176,27 @@ impl Runtime {
     }
 
     pub fn publisher<T: Message>(&self, topic: &Topic<T>) -> Result<Publisher<T>, RuntimeError> {
-        Publisher::create(&self.node, topic, &self.name, self.telemetry.clone())
+        Publisher::create(
+            &self.node,
+            topic,
+            &self.name,
+            self.telemetry.clone(),
+            Some(&self.loans_ahead),
+        )
+    }
+
+    /// Loan every publisher's next sample now, between data, so that the next publication does
+    /// not pay for the loan (see `port::LoanPort`). The spinning loops call it in their rounds
+    /// without data; a blocking process loans on demand, since a loan before it sleeps would
+    /// delay the stage it just woke on its core.
+    pub fn loan_ahead(&self) {
+        self.loans_ahead.borrow_mut().retain(|port| match port.upgrade() {
+            Some(port) => {
+                port.loan_ahead();
+                true
+            }
+            None => false,
+        });
     }
 
     /// A subscriber; `deadline` is the longest silence tolerated before the loop reports it.

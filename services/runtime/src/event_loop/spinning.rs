@@ -86,6 +86,7 @@ pub(super) fn poll_for(
             if clock::machine_monotonic_ns() >= end {
                 return Ok(None);
             }
+            rt.loan_ahead();
             yield_core();
         }
     }
@@ -148,6 +149,7 @@ pub(super) fn run(
         .collect();
     let mut turns = TurnOrder::new(inputs.len(), std::process::id());
     let mut previous_round_start = now;
+    let mut duties_put_off = false;
     debug!(process = rt.name(), "spinning on {} inputs", inputs.len());
     for round in 0u64.. {
         // A signal's flag sits behind a mutex: looked at every few rounds (microseconds apart).
@@ -182,6 +184,15 @@ pub(super) fn run(
             }
             break;
         }
+        // What this round published is the next stage's to take: the clock's duties wait a
+        // round, unless the last round put them off already (then data every round still
+        // leaves them every other one).
+        if any && !duties_put_off {
+            duties_put_off = true;
+            yield_core();
+            continue;
+        }
+        duties_put_off = false;
         let now = clock::monotonic_ns();
         for (i, t) in timers.iter_mut().enumerate() {
             if t.due(now) && dispatch(Wake::Timer(i))? == Flow::Stop {
@@ -207,12 +218,15 @@ pub(super) fn run(
         if latency.due(now) {
             rt.publish_latency()?;
         }
+        if !any {
+            // The next publication's loan, here where nobody waits for it.
+            rt.loan_ahead();
+        }
         if !any && round % HOUSEKEEPING_ROUNDS == 1 {
             // New publishers are connected between data, never in front of it: iceoryx2
             // allocates for a new connection, and the stage next in turn waits for this one.
             inputs.iter().for_each(|i| i.connect_publishers());
         }
-        // After data too: what this round published is the next stage's to take, now.
         yield_core();
     }
     unreachable!("the rounds of a spinner do not run out")
