@@ -56,6 +56,11 @@ pub struct SupervisorSettings {
     /// operator); needs a `drive_chain`.
     #[serde(default)]
     pub hold_at_start: bool,
+    /// The cores the supervisor runs on (empty: unpinned). Off the hot chain's core: an unpinned
+    /// process that lands beside spinners takes turns with them. The processes it starts inherit
+    /// them until they pin themselves.
+    #[serde(default)]
+    pub cores: Vec<usize>,
 }
 
 /// How often a failing process is restarted before the supervisor gives up on it.
@@ -266,6 +271,7 @@ impl Validate for SupervisorSettings {
             !self.hold_at_start || self.drive_chain.is_some(),
             "needs a [supervisor.drive_chain]: without one there is no climb to hold",
         );
+        check_cores(v, &self.cores);
     }
 }
 
@@ -325,6 +331,18 @@ impl Validate for RuntimeSettings {
     }
 }
 
+/// Cores are checked against the machine when the process pins itself: a robot's config may name
+/// cores this build machine lacks.
+fn check_cores(v: &mut Validator, cores: &[usize]) {
+    for (i, c) in cores.iter().enumerate() {
+        v.ensure(
+            &format!("cores[{i}]"),
+            *c < 1024,
+            format!("{c} is not a plausible core index"),
+        );
+    }
+}
+
 impl Validate for ProcessSpec {
     fn validate(&self, v: &mut Validator) {
         v.ensure(
@@ -333,15 +351,7 @@ impl Validate for ProcessSpec {
             format!("{:?} must be 1 to 32 characters of [A-Za-z0-9_-]", self.name),
         );
         v.ensure("executable", !self.executable.is_empty(), "must not be empty");
-        // Cores are checked against the machine when the process pins itself: a robot's config may
-        // name cores this build machine lacks.
-        for (i, c) in self.cores.iter().enumerate() {
-            v.ensure(
-                &format!("cores[{i}]"),
-                *c < 1024,
-                format!("{c} is not a plausible core index"),
-            );
-        }
+        check_cores(v, &self.cores);
         v.range_int("priority", self.priority, 0, 99);
         v.range_int("heartbeat_deadline_ms", self.heartbeat_deadline_ms, 5, 60_000);
         if self.wait == WaitStrategy::SpinThenBlock {

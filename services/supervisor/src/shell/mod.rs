@@ -75,7 +75,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
 
-    let rt = Runtime::start(NAME, &ipc_cfg, RuntimeOptions::for_process(&set, NAME))?;
+    let options = RuntimeOptions {
+        cores: set.supervisor.cores.clone(),
+        ..RuntimeOptions::for_process(&set, NAME)
+    };
+    let rt = Runtime::start(NAME, &ipc_cfg, options)?;
     let _services = ipc::create_services(&rt).context("creating the set's services")?;
     let ports = ipc::Ports::open(&rt)?;
     let config_dir = std::fs::canonicalize(dir.root()).unwrap_or_else(|_| dir.root().to_path_buf());
