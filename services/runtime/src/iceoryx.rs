@@ -47,23 +47,53 @@ pub const DATA_EVENT: EventId = EventId::new(0);
 /// Event id iceoryx2 emits when a dead publisher's node is cleaned up.
 pub const PUBLISHER_DEAD_EVENT: EventId = EventId::new(1);
 
-/// Remove what iceoryx2 leaves in `/dev/shm` under `prefix` after every process of that prefix has
-/// exited (one version-tagged management segment per prefix stays by design). Only for a namespace
-/// that is finished: tests, benches, the end of a simulated climb. Returns the files removed.
+/// Remove what iceoryx2 leaves under `prefix` after every process of that prefix has exited: its
+/// segments in `/dev/shm` (one version-tagged management segment per prefix stays by design), and
+/// in the default root path (`config/ipc.toml`, [`DEFAULT_ROOT`]) the files of ports and nodes that
+/// were killed: a listener's socket (`<prefix>...event`), a service's details
+/// (`services/<prefix>...`), a node's directory (`nodes/<id>/`, which holds `<prefix>node.details`).
+/// Left there, they pile up by the thousand over test runs, and every process that lists the nodes
+/// (the supervisor, ten times a second) reads them all. Only for a namespace that is finished:
+/// tests, benches, the end of a simulated climb. Returns what was removed.
 pub fn remove_prefix_leftovers(prefix: &str) -> std::io::Result<Vec<std::path::PathBuf>> {
     let mut removed = Vec::new();
     if !stair_config::ipc::prefix_is_valid(prefix) {
         return Ok(removed);
     }
+    let ours = |e: &std::fs::DirEntry| e.file_name().to_string_lossy().starts_with(prefix);
     for entry in std::fs::read_dir("/dev/shm")? {
         let entry = entry?;
-        if entry.file_name().to_string_lossy().starts_with(prefix) {
+        if ours(&entry) {
             std::fs::remove_file(entry.path())?;
             removed.push(entry.path());
         }
     }
+    let root = std::path::Path::new(DEFAULT_ROOT);
+    for dir in [root.to_path_buf(), root.join("services")] {
+        for entry in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+            if ours(&entry) && std::fs::remove_file(entry.path()).is_ok() {
+                removed.push(entry.path());
+            }
+        }
+    }
+    for node in std::fs::read_dir(root.join("nodes"))
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        let details = node.path().join(format!("{prefix}node.details"));
+        if details.exists() {
+            // Only this prefix's tags are in a node's directory: the node's own.
+            if std::fs::remove_dir_all(node.path()).is_ok() {
+                removed.push(node.path());
+            }
+        }
+    }
     Ok(removed)
 }
+
+/// iceoryx2's root path as `config/ipc.toml` ships it, where the tests' namespaces live.
+pub const DEFAULT_ROOT: &str = "/tmp/iceoryx2/";
 
 /// A namespace of its own for one of this crate's unit tests (`tag` and the test process's pid),
 /// in the default root.
@@ -71,7 +101,7 @@ pub fn remove_prefix_leftovers(prefix: &str) -> std::io::Result<Vec<std::path::P
 pub(crate) fn test_ipc(tag: &str) -> IpcConfig {
     IpcConfig {
         prefix: format!("{tag}{}_", std::process::id()),
-        root_path: "/tmp/iceoryx2/".into(),
+        root_path: DEFAULT_ROOT.into(),
         creation_timeout_ms: 500,
         cleanup_dead_nodes: true,
     }

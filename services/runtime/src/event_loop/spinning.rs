@@ -306,6 +306,42 @@ mod tests {
         let _ = crate::iceoryx::remove_prefix_leftovers(&ipc.prefix);
     }
 
+    /// Data in every round (the process answers each of its own samples with another) still
+    /// leaves the clock's duties every other round: its timer keeps firing.
+    #[test]
+    fn a_spinner_with_data_in_every_round_still_keeps_its_timers() {
+        let ipc = crate::iceoryx::test_ipc("spinbusy");
+        {
+            let options = RuntimeOptions {
+                wait: WaitMode::Spin,
+                ..RuntimeOptions::default()
+            };
+            let rt = Runtime::start("spinbusy", &ipc, options).unwrap();
+            let rx = rt.subscriber(&topics::GYRO, None).unwrap();
+            let tx = rt.publisher(&topics::GYRO).unwrap();
+            let (rounds, fired) = (Cell::new(0u64), Cell::new(0u32));
+            tx.send(Stamp::sensor(clock::monotonic_ns()), &GyroSample::zeroed())
+                .unwrap();
+            rt.run(&[&rx], &[Duration::from_millis(2)], |wake| {
+                match wake {
+                    Wake::Timer(_) => fired.set(fired.get() + 1),
+                    Wake::Data(_) => {
+                        while rx.receive()?.is_some() {}
+                        rounds.set(rounds.get() + 1);
+                        tx.send(Stamp::sensor(clock::monotonic_ns()), &GyroSample::zeroed())?;
+                    }
+                    Wake::Deadline(_) => {}
+                }
+                let done = fired.get() == 5 || rounds.get() == 2_000_000;
+                Ok(if done { Flow::Stop } else { Flow::Continue })
+            })
+            .unwrap();
+            assert_eq!(fired.get(), 5, "after {} rounds with data", rounds.get());
+            assert!(rounds.get() > 10, "data came every round: {}", rounds.get());
+        }
+        let _ = crate::iceoryx::remove_prefix_leftovers(&ipc.prefix);
+    }
+
     #[test]
     fn a_periodic_duty_fires_once_per_period_and_once_after_a_stall() {
         let mut e = Every::new(Duration::from_nanos(100), 0);

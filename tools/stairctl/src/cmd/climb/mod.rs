@@ -265,7 +265,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let leftovers = stair_runtime::iceoryx::remove_prefix_leftovers(&prefix).unwrap_or_default();
     if !leftovers.is_empty() {
         tracing::info!(
-            "removed {} shared-memory files the run left behind",
+            "removed {} files the run's namespace left behind (shared memory, sockets, node directories)",
             leftovers.len()
         );
     }
