@@ -167,15 +167,21 @@ fn a_clean_climb_completes_within_the_latency_targets_and_writes_its_artifacts()
     assert!(jitter <= 10.0, "control period jitter p99 {jitter:.3} ms");
     // Realtime hygiene of the hot chain while the robot climbs: its binaries count their
     // allocations (a counting global allocator). Handling data allocates nothing of its own:
-    // beyond iceoryx2 0.10's one allocation per loaned sample (counted as loans), at most a
-    // sequencer phase change's log line or two in a whole climb, never one per cycle. Memory is
-    // locked; page faults are counted (tens over a climb here; a page a sample would be
-    // thousands).
+    // beyond iceoryx2 0.10's one allocation per loaned sample (counted as loans, and made ahead,
+    // between data, by a spinner), at most a sequencer phase change's log line or two in a whole
+    // climb, never one per cycle. Memory is locked; page faults are counted (tens over a climb
+    // here; a page a sample would be thousands).
     for p in ["acq-can", "estimator", "controller"] {
         let r = &c.field("resources")[p];
-        assert_eq!(r["wait_strategy"], "block", "{p}: {r}");
+        assert_eq!(
+            r["wait_strategy"], "spin",
+            "{p} as config/processes.toml has it: {r}"
+        );
         assert_eq!(r["memory_locked"], true, "{p}: {r}");
-        assert!(r["hot_path_loans"].as_u64().unwrap_or(0) > 300, "{p}: {r}");
+        assert!(
+            r["loop_allocations"].as_u64().unwrap_or(0) > 300,
+            "{p} published: {r}"
+        );
         let allocations = r["hot_path_allocations"].as_u64().expect("counted");
         assert!(allocations <= 4, "{p} allocated on its hot path: {r}");
         let faults = r["page_faults"].as_u64().expect("page faults");

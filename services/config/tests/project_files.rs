@@ -234,16 +234,23 @@ fn the_prefix_variable_replaces_the_files_prefix() {
     unsafe { std::env::remove_var(stair_config::ipc::PREFIX_ENV) };
 }
 
+/// The process set's text with `key = value` of process `name`'s entry replaced by `line`.
+fn with_entry_line(text: &str, name: &str, old: &str, new: &str) -> String {
+    let at = text.find(&format!("name = \"{name}\"")).expect("the entry");
+    let rel = text[at..].find(old).expect("the line in the entry");
+    format!("{}{new}{}", &text[..at + rel], &text[at + rel + old.len()..])
+}
+
 #[test]
 fn a_spinner_sharing_a_core_with_another_priority_is_refused() {
-    // The estimator spins on the hot chain's core 1, where the CAN owner runs at 80 and the
-    // controller at 70: neither would get the core while it spins.
-    let text = processes_text().replacen(
-        "priority = 75\nrestart = \"always\"\n",
-        "priority = 75\nrestart = \"always\"\nwait = \"spin_then_block\"\nspin_window_us = 150\n",
-        1,
+    // The hot chain spins on core 1 at priority 0; a controller at 70 there would never be
+    // yielded the core by the other two, nor yield it to them.
+    let text = with_entry_line(
+        &processes_text(),
+        "controller",
+        "priority = 0\n",
+        "priority = 70\n",
     );
-    assert_ne!(text, processes_text(), "the estimator's entry was found");
     let p = process_problems(&text);
     assert!(
         p.iter().any(|(k, r)| k.ends_with(".wait")
@@ -252,24 +259,18 @@ fn a_spinner_sharing_a_core_with_another_priority_is_refused() {
         "{p:?}"
     );
     // One priority for the three: accepted.
-    let text = text
-        .replace("priority = 75\n", "priority = 80\n")
-        .replace("priority = 70\n", "priority = 80\n");
+    let text = with_entry_line(&text, "estimator", "priority = 0\n", "priority = 70\n");
+    let text = with_entry_line(&text, "acq-can", "priority = 0\n", "priority = 70\n");
     parse::<ProcessSet>(Path::new("processes.toml"), &text).unwrap();
 }
 
 #[test]
 fn spin_windows_are_checked_against_the_strategy() {
-    let spin = |keys: &str| {
-        processes_text().replacen(
-            "priority = 80\nrestart = \"always\"\n",
-            &format!("priority = 80\nrestart = \"always\"\n{keys}"),
-            1,
-        )
-    };
+    // The CAN owner (process[0]) spins by default.
+    let spin = |keys: &str| with_entry_line(&processes_text(), "acq-can", "wait = \"spin\"\n", keys);
     let p = process_problems(&spin("wait = \"spin_then_block\"\nspin_window_us = 0\n"));
     assert!(p.iter().any(|(k, _)| k == "process[0].spin_window_us"), "{p:?}");
-    let p = process_problems(&spin("spin_window_us = 150\n"));
+    let p = process_problems(&spin("wait = \"spin\"\nspin_window_us = 150\n"));
     assert!(
         p.iter()
             .any(|(k, r)| k == "process[0].spin_window_us" && r.contains("spin_then_block")),
