@@ -141,20 +141,16 @@ pub fn run(
     let (mut frames_published, mut truth_published, mut frame_number) = (0u64, 0u64, 0u32);
     rt.set_state(ProcessState::ACTIVE);
 
-    // The track commands carry the arm angle, read at each physics step rather than woken for:
-    // a listener never drained stays notified, so the controller's publish costs no syscall to
-    // wake this process (about 20 us on the hot chain's core of a VM, every command).
-    let exit = rt.run(&[&can_rx, &fault_rx], &[PHYSICS_TICK, DEVICES_PERIOD], |wake| {
+    // The bus's frames and the track commands (the arm angle) are read at each physics step, as
+    // the devices on socketcan are, rather than woken for: a listener never drained stays
+    // notified, so a publish on the hot chain's core costs no syscall to wake this process (5-25
+    // us on a VM, twice for each gate write of the CAN owner, once for each command). A drive
+    // then takes a frame up to one step (250 us) after it was written, as a drive sampling its
+    // RPDOs at its own cycle does.
+    let exit = rt.run(&[&fault_rx], &[PHYSICS_TICK, DEVICES_PERIOD], |wake| {
         let now = clock::monotonic_ns();
         let mut faults_changed = false;
         match wake {
-            Wake::Data(i) if i.is(&can_rx) => {
-                while let Some(s) = can_rx.receive()? {
-                    if s.header().source != own {
-                        world.on_can_frame(&from_bus(&s), now, &mut out);
-                    }
-                }
-            }
             Wake::Data(i) if i.is(&fault_rx) => {
                 while let Some(f) = fault_rx.receive()? {
                     match faults.request(&f, now) {
@@ -175,6 +171,11 @@ pub fn run(
                     && !world.set_arm(c.arm_angle_rad)
                 {
                     rt.telemetry().reject("arm_not_finite");
+                }
+                while let Some(s) = can_rx.receive()? {
+                    if s.header().source != own {
+                        world.on_can_frame(&from_bus(&s), now, &mut out);
+                    }
                 }
                 if let Some(port) = can_socket.as_mut() {
                     port.maintain(now);
