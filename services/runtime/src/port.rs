@@ -86,7 +86,7 @@ fn retry_open<S, E>(mut open: impl FnMut() -> Result<S, E>) -> Result<S, E> {
 /// Publishes `T` on one topic: stamps the header, notifies the readers, records processing time.
 pub struct Publisher<T: Message> {
     topic: &'static str,
-    data: Rc<LoanPort<T>>,
+    port: Rc<LoanPort<T>>,
     notifier: Notifier<ipc::Service>,
     source: SourceId,
     seq: Cell<u64>,
@@ -106,8 +106,9 @@ pub struct Publisher<T: Message> {
 /// ([`Runtime::loan_ahead`](crate::Runtime::loan_ahead)), and the publication takes it ready.
 struct LoanPort<T: Message> {
     topic: &'static str,
-    data: DataPublisher<T>,
+    // Field order is drop order: the sample held ahead goes back before its publisher.
     ahead: RefCell<Option<Loan<T>>>,
+    data: DataPublisher<T>,
 }
 
 /// A publisher that can loan its next sample ahead, type-erased for the runtime's list.
@@ -181,7 +182,8 @@ impl Stamp {
 }
 
 impl<T: Message> Publisher<T> {
-    /// `ahead`: the list of the runtime's publishers that loan ahead, or none (its own telemetry).
+    /// `ahead`: the runtime's list of publishers that loan ahead; none for the runtime's own
+    /// heartbeat and latency publishers, which publish on the clock.
     pub(crate) fn create(
         node: &Node<ipc::Service>,
         topic: &Topic<T>,
@@ -211,18 +213,18 @@ impl<T: Message> Publisher<T> {
                 t.histogram(LatencyKind::NOTIFY, topic.name),
             )
         };
-        let data = Rc::new(LoanPort {
+        let port = Rc::new(LoanPort {
             topic: topic.name,
-            data,
             ahead: RefCell::new(None),
+            data,
         });
         if let Some(list) = ahead {
-            let port: Rc<dyn LoanAhead> = data.clone();
-            list.borrow_mut().push(Rc::downgrade(&port));
+            let erased: Rc<dyn LoanAhead> = port.clone();
+            list.borrow_mut().push(Rc::downgrade(&erased));
         }
         Ok(Self {
             topic: topic.name,
-            data,
+            port,
             notifier,
             source: SourceId::of(process),
             seq: Cell::new(0),
@@ -246,7 +248,7 @@ impl<T: Message> Publisher<T> {
     /// rarely calls this periodically, so a late reader of a state topic gets the value at once).
     pub fn update_connections(&self) -> Result<(), RuntimeError> {
         use iceoryx2::port::update_connections::UpdateConnections;
-        self.data
+        self.port
             .data
             .update_connections()
             .map_err(|e| RuntimeError::Send {
@@ -268,9 +270,9 @@ impl<T: Message> Publisher<T> {
     /// Borrow a zero-initialised sample in shared memory to fill in place (no copy: camera frames):
     /// the one loaned ahead, if any.
     pub fn loan(&self) -> Result<Loan<T>, RuntimeError> {
-        match self.data.ahead.borrow_mut().take() {
+        match self.port.ahead.borrow_mut().take() {
             Some(loan) => Ok(loan),
-            None => self.data.loan(),
+            None => self.port.loan(),
         }
     }
 
