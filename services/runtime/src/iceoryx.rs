@@ -81,12 +81,10 @@ pub fn remove_prefix_leftovers(prefix: &str) -> std::io::Result<Vec<std::path::P
         .flatten()
         .flatten()
     {
+        // Only this prefix's tags are in a node's directory: the node's own.
         let details = node.path().join(format!("{prefix}node.details"));
-        if details.exists() {
-            // Only this prefix's tags are in a node's directory: the node's own.
-            if std::fs::remove_dir_all(node.path()).is_ok() {
-                removed.push(node.path());
-            }
+        if details.exists() && std::fs::remove_dir_all(node.path()).is_ok() {
+            removed.push(node.path());
         }
     }
     Ok(removed)

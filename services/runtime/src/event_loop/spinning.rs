@@ -221,11 +221,11 @@ pub(super) fn run(
         if !any {
             // The next publication's loan, here where nobody waits for it.
             rt.loan_ahead();
-        }
-        if !any && round % HOUSEKEEPING_ROUNDS == 1 {
-            // New publishers are connected between data, never in front of it: iceoryx2
-            // allocates for a new connection, and the stage next in turn waits for this one.
-            inputs.iter().for_each(|i| i.connect_publishers());
+            if round % HOUSEKEEPING_ROUNDS == 1 {
+                // New publishers are connected between data, never in front of it: iceoryx2
+                // allocates for a new connection, and the stage next in turn waits for this one.
+                inputs.iter().for_each(|i| i.connect_publishers());
+            }
         }
         yield_core();
     }
@@ -244,17 +244,21 @@ mod tests {
     use super::*;
     use crate::{RuntimeOptions, Stamp, WaitMode};
 
+    fn spinning_runtime(name: &str, ipc: &stair_config::ipc::IpcConfig) -> Runtime {
+        let options = RuntimeOptions {
+            wait: WaitMode::Spin,
+            ..RuntimeOptions::default()
+        };
+        Runtime::start(name, ipc, options).unwrap()
+    }
+
     /// Two inputs with data at once: each is handled (the first listed first), nothing is lost or
     /// reordered, and the process's own samples are counted in but recorded as no hop.
     #[test]
     fn a_spinner_serves_every_input_in_order_and_records_no_hop_for_its_own_samples() {
         let ipc = crate::iceoryx::test_ipc("spinrounds");
         {
-            let options = RuntimeOptions {
-                wait: WaitMode::Spin,
-                ..RuntimeOptions::default()
-            };
-            let rt = Runtime::start("spinrounds", &ipc, options).unwrap();
+            let rt = spinning_runtime("spinrounds", &ipc);
             let gyro_rx = rt.subscriber(&topics::GYRO, None).unwrap();
             let tilt_rx = rt.subscriber(&topics::TILT, None).unwrap();
             let gyro_tx = rt.publisher(&topics::GYRO).unwrap();
@@ -312,11 +316,7 @@ mod tests {
     fn a_spinner_with_data_in_every_round_still_keeps_its_timers() {
         let ipc = crate::iceoryx::test_ipc("spinbusy");
         {
-            let options = RuntimeOptions {
-                wait: WaitMode::Spin,
-                ..RuntimeOptions::default()
-            };
-            let rt = Runtime::start("spinbusy", &ipc, options).unwrap();
+            let rt = spinning_runtime("spinbusy", &ipc);
             let rx = rt.subscriber(&topics::GYRO, None).unwrap();
             let tx = rt.publisher(&topics::GYRO).unwrap();
             let (rounds, fired) = (Cell::new(0u64), Cell::new(0u32));
